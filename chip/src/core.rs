@@ -1,0 +1,560 @@
+//! One neurocore: its frozen configuration (expanded from the image into
+//! flat per-compartment arrays), its struct-of-arrays state, and the two
+//! halves of the spiking phase: spike delivery into the dendritic
+//! accumulators (§1 steps 1–2) and the compartment update (§1 steps 3–10,
+//! with the tree joins of §2).
+
+use crate::arith::{bias_value, decay_trunc0_24, weight_eff, wrap_signed};
+use crate::image::CoreImage;
+use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT, WEIGHT_SHIFT};
+use crate::tree::{join, JoinOp, StackEntry, StackIn, StackOut, ThresholdBehavior};
+use crate::types::CoreAddr;
+
+/// A spike on its way to an input axon of some core.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SpikeMsg {
+    /// Index of the destination core in the chip's core list.
+    pub core: u32,
+    /// Input axon on that core.
+    pub axon: u16,
+}
+
+/// A synapse as delivery reads it, packed in 4 bytes so the synapse lists
+/// stay in cache: the effective weight is always a multiple of 2^6 (§3) and
+/// w/64 = wMant·2^wgtExp fits 16 bits; target (10 bits) and delay (6 bits)
+/// share the other 16.
+#[derive(Debug, Clone, Copy)]
+struct SynapseEntry {
+    weight_64: i16,
+    target_delay: u16,
+}
+
+impl SynapseEntry {
+    const TARGET_BITS: u32 = 10;
+
+    fn new(weight: i32, target: u16, delay: u8) -> Self {
+        debug_assert_eq!(weight % (1 << WEIGHT_SHIFT), 0);
+        SynapseEntry {
+            weight_64: (weight >> WEIGHT_SHIFT) as i16,
+            target_delay: target | (delay as u16) << Self::TARGET_BITS,
+        }
+    }
+
+    #[inline(always)]
+    fn weight(self) -> i32 {
+        (self.weight_64 as i32) << WEIGHT_SHIFT
+    }
+
+    #[inline(always)]
+    fn target(self) -> usize {
+        (self.target_delay & ((1 << Self::TARGET_BITS) - 1)) as usize
+    }
+
+    #[inline(always)]
+    fn delay(self) -> usize {
+        (self.target_delay >> Self::TARGET_BITS) as usize
+    }
+}
+
+/// Tree fields of one compartment, unpacked from its profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct TreeCfg {
+    join: JoinOp,
+    pops: u8,
+    push: StackOut,
+    threshold: ThresholdBehavior,
+}
+
+/// Accumulator slots the emulator keeps per compartment: the smallest power
+/// of two above the longest delay in use. Slots past it are never written or
+/// read, so results equal those of the core's full `delay_slots`.
+fn ring_len(img: &CoreImage) -> usize {
+    let max_delay = img.input_axons.iter().flat_map(|a| &a.synapses).map(|s| s.delay.get()).max().unwrap_or(0);
+    (max_delay as usize + 1).next_power_of_two()
+}
+
+/// The dynamics one (compartment profile, threshold profile) pair gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Dynamics {
+    /// Current multiplier out of 4096: 4096 − (decayU + 1).
+    r_u: i32,
+    /// Voltage multiplier out of 4096: 4096 − decayV.
+    r_v: i32,
+    /// Threshold vthMant · 2^6.
+    vth: i32,
+    refract: u8,
+    tree: TreeCfg,
+}
+
+/// Where a spike goes: the counter, the fired list, the output axons.
+struct SpikeSink<'a> {
+    count: &'a mut [u32],
+    fired: &'a mut Vec<u16>,
+    outbox: &'a mut Vec<SpikeMsg>,
+}
+
+impl SpikeSink<'_> {
+    #[inline(always)]
+    fn spike(&mut self, cx: usize, cfg: &CoreConfig) {
+        self.count[cx] = self.count[cx].wrapping_add(1);
+        self.fired.push(cx as u16);
+        self.outbox.extend_from_slice(&cfg.out_dest[cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize]);
+    }
+}
+
+/// The arrays [`plain_kernel`] reads and writes, all of one core's length.
+struct Lanes<'a> {
+    q: &'a mut [i32],
+    u: &'a mut [i32],
+    v: &'a mut [i32],
+    refractory: &'a mut [i32],
+    spiked: &'a mut [u8],
+    bias: &'a [i32],
+    r_u: &'a [i32],
+    r_v: &'a [i32],
+    vth: &'a [i32],
+    refract: &'a [i32],
+}
+
+/// §1 steps 3–10 for compartments outside trees, written without branches
+/// so that it vectorizes; built for AVX2 and SSE4.1 and picked at run time.
+/// Returns the wrap/clip counts: q0, u, u2, v high, v low.
+#[multiversion::multiversion(targets("x86_64+avx2", "x86_64+sse4.1"))]
+#[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
+fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 5] {
+    let n = l.q.len();
+    let (u, v, refractory, spiked) = (&mut l.u[..n], &mut l.v[..n], &mut l.refractory[..n], &mut l.spiked[..n]);
+    let (bias, r_u, r_v, vth, refract) = (&l.bias[..n], &l.r_u[..n], &l.r_v[..n], &l.vth[..n], &l.refract[..n]);
+    let (mut q_w, mut u_w, mut u2_w, mut hi, mut lo) = (0u32, 0u32, 0u32, 0u32, 0u32);
+    for cx in 0..n {
+        // Step 3: this step's input, wrapped to 22 bits; the slot is reused.
+        let q_raw = l.q[cx];
+        l.q[cx] = 0;
+        let q0 = wrap_signed(q_raw, Q_BITS);
+        // Step 4: current decays toward zero, then takes the input.
+        let u_raw = decay_trunc0_24(u[cx], r_u[cx]) + q0;
+        let un = wrap_signed(u_raw, U_BITS);
+        u[cx] = un;
+        // Step 5: bias.
+        let u2_raw = un + bias[cx];
+        let u2 = wrap_signed(u2_raw, U_BITS);
+        // Steps 6–8: voltage decay, integration, clip, refractory hold.
+        let v_raw = decay_trunc0_24(v[cx], r_v[cx]) + u2;
+        let refr = refractory[cx];
+        let vn = if refr > 0 { 0 } else { v_raw.max(vmin).min(vmax) };
+        // Steps 9–10: strict threshold, reset, refractory counter.
+        let spike = vn > vth[cx];
+        v[cx] = if spike { 0 } else { vn };
+        refractory[cx] = (if spike { refract[cx] } else { refr }).max(1) - 1;
+        spiked[cx] = u8::from(spike);
+        q_w += u32::from(q0 != q_raw);
+        u_w += u32::from(un != u_raw);
+        u2_w += u32::from(u2 != u2_raw);
+        hi += u32::from(v_raw > vmax);
+        lo += u32::from(v_raw < vmin);
+    }
+    [q_w, u_w, u2_w, hi, lo]
+}
+
+/// The dendritic stack of one core during one update (depth checked at load
+/// time by `tree::check_stack_discipline`).
+struct Stack {
+    entries: [StackEntry; STACK_DEPTH],
+    len: usize,
+}
+
+/// §1 steps 3–10 with the tree joins of §2 for a run of compartments in
+/// trees, sequentially in index order. Same arithmetic as [`plain_kernel`]
+/// plus the join at step 5, the threshold behaviours and the stack pushes.
+#[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
+fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> [u32; 5] {
+    let n = l.q.len();
+    let (vmin, vmax) = (cfg.vmin, cfg.vmax);
+    let mut w = [0u32; 5];
+    for cx in 0..n {
+        let d = &cfg.dynamics[kinds[cx] as usize];
+        let q_raw = l.q[cx];
+        l.q[cx] = 0;
+        let q0 = wrap_signed(q_raw, Q_BITS);
+        let u_raw = decay_trunc0_24(l.u[cx], d.r_u) + q0;
+        let u = wrap_signed(u_raw, U_BITS);
+        l.u[cx] = u;
+        // Step 5: bias, then the join of the popped child values (§2).
+        let mut u2_raw = u + l.bias[cx];
+        let tree = d.tree;
+        if tree.pops > 0 {
+            stack.len -= tree.pops as usize;
+            u2_raw = join(tree.join, u2_raw, &stack.entries[stack.len..stack.len + tree.pops as usize]);
+        }
+        let u2 = wrap_signed(u2_raw, U_BITS);
+        let v_raw = decay_trunc0_24(l.v[cx], d.r_v) + u2;
+        let mut refr = l.refractory[cx];
+        let mut v = if refr > 0 { 0 } else { v_raw.max(vmin).min(vmax) };
+        let cond = v > d.vth;
+        let mut spike = false;
+        // What the parent sees: v before any reset (saturated if so configured).
+        let pushed_v = match tree.threshold {
+            ThresholdBehavior::SpikeAndReset => {
+                let pre = v;
+                if cond {
+                    spike = true;
+                    v = 0;
+                    refr = d.refract as i32;
+                }
+                pre
+            }
+            ThresholdBehavior::NoSpikePassCond => v,
+            ThresholdBehavior::NoSpikePassCondSaturate => {
+                if cond {
+                    v = d.vth;
+                }
+                v
+            }
+        };
+        if tree.push != StackOut::Skip {
+            let value = if tree.push == StackOut::PushU { u } else { pushed_v };
+            stack.entries[stack.len] = StackEntry { value, cond };
+            stack.len += 1;
+        }
+        l.v[cx] = v;
+        l.refractory[cx] = (refr - 1).max(0);
+        l.spiked[cx] = u8::from(spike);
+        w[0] += u32::from(q0 != q_raw);
+        w[1] += u32::from(u != u_raw);
+        w[2] += u32::from(u2 != u2_raw);
+        w[3] += u32::from(v_raw > vmax);
+        w[4] += u32::from(v_raw < vmin);
+    }
+    w
+}
+
+/// Per-compartment copies of [`Dynamics`] fields (struct of arrays).
+#[derive(Debug, Clone, Default)]
+struct PlainDynamics {
+    r_u: Vec<i32>,
+    r_v: Vec<i32>,
+    vth: Vec<i32>,
+    refract: Vec<i32>,
+}
+
+/// A core's configuration, frozen at load time.
+#[derive(Debug, Clone)]
+pub struct CoreConfig {
+    /// Where the core is.
+    pub addr: CoreAddr,
+    /// Compartments in use.
+    pub n_cx: usize,
+    /// Per compartment, its index into `dynamics` (one byte keeps the
+    /// streamed state small; see `chipemu bench`).
+    kind: Vec<u8>,
+    /// Distinct (compartment profile, threshold profile) pairs in use.
+    dynamics: Vec<Dynamics>,
+    /// The dynamics spelled out per compartment, so the plain update loop
+    /// has no gathers and vectorizes.
+    plain: PlainDynamics,
+    /// Maximal index ranges of compartments outside trees (`false`) and in
+    /// trees (`true`), in index order.
+    runs: Vec<(usize, usize, bool)>,
+    vmin: i32,
+    vmax: i32,
+    ring_mask: usize,
+    axon_start: Vec<u32>,
+    synapses: Vec<SynapseEntry>,
+    out_start: Vec<u32>,
+    out_dest: Vec<SpikeMsg>,
+}
+
+/// Counts of what one core did in one timestep (input to the timing model).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CoreCounts {
+    /// Spikes that arrived at input axons.
+    pub axons_in: u32,
+    /// Synapses those spikes reached (synaptic operations).
+    pub syn_ops: u32,
+    /// Compartments updated.
+    pub cx_updates: u32,
+    /// Compartments that spiked.
+    pub spikes: u32,
+    /// Spike messages sent through output axons.
+    pub msgs_out: u32,
+}
+
+/// Wrap and clip events, per site (spec: overflow is behaviour, not an error).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OverflowLog {
+    /// q0 wrapped to 22 bits (§1 step 3).
+    pub q_wraps: u64,
+    /// u wrapped to 24 bits (§1 step 4).
+    pub u_wraps: u64,
+    /// u + bias (+ join) wrapped to 24 bits (§1 step 5).
+    pub u2_wraps: u64,
+    /// v clipped at vmax (§1 step 7).
+    pub v_clips_high: u64,
+    /// v clipped at vmin (§1 step 7).
+    pub v_clips_low: u64,
+}
+
+impl OverflowLog {
+    /// Adds another log's counts to this one.
+    pub fn add(&mut self, o: &OverflowLog) {
+        self.q_wraps += o.q_wraps;
+        self.u_wraps += o.u_wraps;
+        self.u2_wraps += o.u2_wraps;
+        self.v_clips_high += o.v_clips_high;
+        self.v_clips_low += o.v_clips_low;
+    }
+}
+
+/// A core's mutable state: struct of arrays, plus the scratch the step uses.
+#[derive(Debug, Clone)]
+pub struct CoreState {
+    /// Synaptic current per compartment.
+    pub u: Vec<i32>,
+    /// Voltage per compartment.
+    pub v: Vec<i32>,
+    /// Refractory counter per compartment (i32 so the update loop vectorizes).
+    pub refractory: Vec<i32>,
+    /// Bias mantissa per compartment (writable between steps).
+    pub bias_mant: Vec<i16>,
+    /// Bias exponent per compartment.
+    pub bias_exp: Vec<u8>,
+    /// Spike counter per compartment; SNIPs read and clear it.
+    pub spike_count: Vec<u32>,
+    /// Compartments that spiked in the last step, in index order.
+    pub fired: Vec<u16>,
+    /// Wrap and clip events so far.
+    pub overflow: OverflowLog,
+    /// What the core did in the last step.
+    pub counts: CoreCounts,
+    bias: Vec<i32>,
+    q: Vec<i32>,
+    inbox: Vec<u16>,
+    outbox: Vec<SpikeMsg>,
+    spiked: Vec<u8>,
+}
+
+impl CoreConfig {
+    /// Expands a validated core image. `core_index` maps a core address to
+    /// its index in the chip's list (every output axon's target exists).
+    pub fn new(img: &CoreImage, core_index: impl Fn(CoreAddr) -> u32) -> Self {
+        let n_cx = img.compartments.len();
+        let mut cfg = CoreConfig {
+            addr: img.addr,
+            n_cx,
+            kind: Vec::with_capacity(n_cx),
+            dynamics: Vec::new(),
+            plain: PlainDynamics::default(),
+            runs: Vec::new(),
+            vmin: img.neg_vm_limit.vmin(),
+            vmax: img.pos_vm_limit.vmax(),
+            ring_mask: ring_len(img) - 1,
+            axon_start: Vec::with_capacity(img.input_axons.len() + 1),
+            synapses: Vec::new(),
+            out_start: vec![0; n_cx + 1],
+            out_dest: Vec::with_capacity(img.output_axons.len()),
+        };
+        for cx in &img.compartments {
+            let p = &img.cx_profiles[cx.cx_profile as usize];
+            let t =
+                TreeCfg { join: p.join_op, pops: p.stack_in.count() as u8, push: p.stack_out, threshold: p.threshold };
+            let in_tree = t.join != JoinOp::Skip
+                || p.stack_in != StackIn::Skip
+                || t.push != StackOut::Skip
+                || t.threshold != ThresholdBehavior::SpikeAndReset;
+            let i = cfg.kind.len();
+            match cfg.runs.last_mut() {
+                Some(run) if run.2 == in_tree => run.1 = i + 1,
+                _ => cfg.runs.push((i, i + 1, in_tree)),
+            }
+            let d = Dynamics {
+                r_u: (DECAY_ONE - (p.decay_u.get() as i64 + DECAY_U_OFFSET)) as i32,
+                r_v: (DECAY_ONE - (p.decay_v.get() as i64 + DECAY_V_OFFSET)) as i32,
+                vth: (img.vth_profiles[cx.vth_profile as usize].get() << VTH_SHIFT) as i32,
+                refract: p.refract_delay.get(),
+                tree: t,
+            };
+            let k = match cfg.dynamics.iter().position(|x| *x == d) {
+                Some(k) => k,
+                None => {
+                    cfg.dynamics.push(d);
+                    cfg.dynamics.len() - 1
+                }
+            };
+            cfg.kind.push(k as u8); // ≤ 32 × 8 = 256 pairs
+        }
+        {
+            for &k in &cfg.kind {
+                let d = &cfg.dynamics[k as usize];
+                cfg.plain.r_u.push(d.r_u);
+                cfg.plain.r_v.push(d.r_v);
+                cfg.plain.vth.push(d.vth);
+                cfg.plain.refract.push(d.refract as i32);
+            }
+        }
+        for axon in &img.input_axons {
+            cfg.axon_start.push(cfg.synapses.len() as u32);
+            for s in &axon.synapses {
+                let fmt = &img.synapse_formats[s.format as usize];
+                cfg.synapses.push(SynapseEntry::new(
+                    weight_eff(s.weight_mant, fmt.weight_exp.get()),
+                    s.target,
+                    s.delay.get(),
+                ));
+            }
+        }
+        cfg.axon_start.push(cfg.synapses.len() as u32);
+        // Output axons grouped by source compartment (CSR), in image order.
+        for out in &img.output_axons {
+            cfg.out_start[out.source as usize + 1] += 1;
+        }
+        for i in 0..n_cx {
+            cfg.out_start[i + 1] += cfg.out_start[i];
+        }
+        let mut fill = cfg.out_start.clone();
+        cfg.out_dest.resize(img.output_axons.len(), SpikeMsg { core: 0, axon: 0 });
+        for out in &img.output_axons {
+            let slot = &mut fill[out.source as usize];
+            cfg.out_dest[*slot as usize] = SpikeMsg { core: core_index(out.target.core), axon: out.target.axon };
+            *slot += 1;
+        }
+        cfg
+    }
+
+    /// Input axons on the core.
+    pub fn n_input_axons(&self) -> usize {
+        self.axon_start.len() - 1
+    }
+
+    /// Threshold (vthMant · 2^6) of compartment `cx`.
+    pub fn vth(&self, cx: usize) -> i32 {
+        self.dynamics[self.kind[cx] as usize].vth
+    }
+}
+
+impl CoreState {
+    /// Zero state with the image's biases.
+    pub fn new(img: &CoreImage) -> Self {
+        let n = img.compartments.len();
+        let bias_mant: Vec<i16> = img.compartments.iter().map(|c| c.bias_mant.get()).collect();
+        let bias_exp: Vec<u8> = img.compartments.iter().map(|c| c.bias_exp.get()).collect();
+        let bias = bias_mant.iter().zip(&bias_exp).map(|(&m, &e)| bias_value(m, e)).collect();
+        CoreState {
+            u: vec![0; n],
+            v: vec![0; n],
+            refractory: vec![0; n],
+            bias_mant,
+            bias_exp,
+            spike_count: vec![0; n],
+            fired: Vec::with_capacity(n),
+            overflow: OverflowLog::default(),
+            counts: CoreCounts::default(),
+            bias,
+            q: vec![0; n * ring_len(img)],
+            inbox: Vec::new(),
+            outbox: Vec::new(),
+            spiked: Vec::with_capacity(n),
+        }
+    }
+
+    /// Sets compartment `cx`'s bias registers (already range-checked).
+    pub fn set_bias(&mut self, cx: usize, mant: i16, exp: u8) {
+        self.bias_mant[cx] = mant;
+        self.bias_exp[cx] = exp;
+        self.bias[cx] = bias_value(mant, exp);
+    }
+
+    /// Queues a spike for input axon `axon`, to be delivered next step.
+    pub fn push_inbox(&mut self, axon: u16) {
+        self.inbox.push(axon);
+    }
+
+    /// The spike messages the last step produced, in source order.
+    pub fn outbox(&self) -> &[SpikeMsg] {
+        &self.outbox
+    }
+
+    /// Runs the spiking phase of step `t` on this core: delivery, then update.
+    pub fn spiking_phase(&mut self, cfg: &CoreConfig, t: u32) {
+        self.counts = CoreCounts::default();
+        self.outbox.clear();
+        self.fired.clear();
+        self.deliver(cfg, t);
+        self.update(cfg, t);
+    }
+
+    /// §1 step 2: spikes from step t−1 add into the accumulator slot of step t + delay.
+    #[inline(never)]
+    fn deliver(&mut self, cfg: &CoreConfig, t: u32) {
+        let n = cfg.n_cx;
+        // Sums commute, so reading the lists in address order changes nothing
+        // but the cache misses (worth it only for long queues).
+        if self.inbox.len() > 64 {
+            self.inbox.sort_unstable();
+        }
+        for &axon in &self.inbox {
+            let a = axon as usize;
+            let list = &cfg.synapses[cfg.axon_start[a] as usize..cfg.axon_start[a + 1] as usize];
+            self.counts.axons_in += 1;
+            self.counts.syn_ops += list.len() as u32;
+            for s in list {
+                let slot = (t as usize + s.delay()) & cfg.ring_mask;
+                let q = &mut self.q[slot * n + s.target()];
+                *q = q.wrapping_add(s.weight());
+            }
+        }
+        self.inbox.clear();
+    }
+
+    /// §1 steps 3–10 for every compartment, in index order: runs outside
+    /// trees go through the vectorized [`plain_kernel`] and a scan for the
+    /// few that spiked; runs inside trees go through [`tree_run`], which
+    /// carries the dendritic stack (plain compartments never touch it).
+    fn update(&mut self, cfg: &CoreConfig, t: u32) {
+        let n = cfg.n_cx;
+        let row = (t as usize & cfg.ring_mask) * n;
+        self.spiked.resize(n, 0);
+        let p = &cfg.plain;
+        let q = &mut self.q[row..row + n];
+        let mut sink =
+            SpikeSink { count: &mut self.spike_count[..n], fired: &mut self.fired, outbox: &mut self.outbox };
+        let mut stack = Stack { entries: [StackEntry::default(); STACK_DEPTH], len: 0 };
+        let mut wraps = [0u32; 5];
+        for &(a, b, in_tree) in &cfg.runs {
+            let lanes = Lanes {
+                q: &mut q[a..b],
+                u: &mut self.u[a..b],
+                v: &mut self.v[a..b],
+                refractory: &mut self.refractory[a..b],
+                spiked: &mut self.spiked[a..b],
+                bias: &self.bias[a..b],
+                r_u: &p.r_u[a..b],
+                r_v: &p.r_v[a..b],
+                vth: &p.vth[a..b],
+                refract: &p.refract[a..b],
+            };
+            let w = if in_tree {
+                tree_run(lanes, &cfg.kind[a..b], cfg, &mut stack)
+            } else {
+                plain_kernel(lanes, cfg.vmin, cfg.vmax)
+            };
+            for (k, x) in wraps.iter_mut().zip(w) {
+                *k += x;
+            }
+            for cx in a..b {
+                if self.spiked[cx] != 0 {
+                    sink.spike(cx, cfg);
+                }
+            }
+        }
+        self.counts.cx_updates = n as u32;
+        self.counts.spikes = self.fired.len() as u32;
+        self.counts.msgs_out = self.outbox.len() as u32;
+        self.overflow.add(&OverflowLog {
+            q_wraps: wraps[0] as u64,
+            u_wraps: wraps[1] as u64,
+            u2_wraps: wraps[2] as u64,
+            v_clips_high: wraps[3] as u64,
+            v_clips_low: wraps[4] as u64,
+        });
+    }
+}

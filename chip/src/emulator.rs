@@ -1,0 +1,338 @@
+//! The emulated board: its cores, the mesh between them, the management
+//! core's SNIPs and channels, and the timestep in chip order (spec §4):
+//! spiking, pre-learning management, learning, management, barrier.
+
+use crate::core::{CoreConfig, CoreCounts, CoreState, OverflowLog};
+use crate::image::{ChannelDir, Image, ImageError, Stimulus, Symbol};
+use crate::mesh;
+use crate::snip::{ChannelError, Channels, MgmtCounts, Phase, RunState, Snip, SnipCtx, SnipError, SnipRegistry};
+use crate::spec::CORES_PER_CHIP;
+use crate::types::{AxonAddr, BiasExp, BiasMant, CoreAddr, CxAddr};
+use crate::workers::Workers;
+use std::sync::Arc;
+
+/// Networks with fewer compartments than this step on one thread: below it,
+/// starting a thread costs more than it saves (measured with `chipemu bench`).
+pub const PARALLEL_MIN_CX: usize = 16_384;
+
+/// A SNIP failed during a step.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("SNIP '{snip}' failed at step {time_step}: {error}")]
+pub struct SnipFault {
+    /// The SNIP's name.
+    pub snip: String,
+    /// The step.
+    pub time_step: u32,
+    /// What went wrong.
+    pub error: SnipError,
+}
+
+/// The host addressed something that is not on the chip.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AddrError {
+    /// No such compartment.
+    #[error("{0} does not exist on this chip")]
+    Compartment(CxAddr),
+    /// No such input axon.
+    #[error("{0} does not exist on this chip")]
+    Axon(AxonAddr),
+}
+
+struct LoadedSnip {
+    name: String,
+    snip: Box<dyn Snip>,
+}
+
+/// An emulated board of one or more chips, loaded with an image.
+pub struct Chip {
+    image: Image,
+    configs: Arc<Vec<CoreConfig>>,
+    states: Vec<CoreState>,
+    /// chip·128 + core → index into `configs`, or `u32::MAX`.
+    core_table: Vec<u32>,
+    snips: Vec<LoadedSnip>,
+    registry: SnipRegistry,
+    channels: Channels,
+    stimuli: Vec<Stimulus>,
+    next_stimulus: usize,
+    time: u32,
+    initialized: bool,
+    threads: usize,
+    total_cx: usize,
+    workers: Option<Workers>,
+    mgmt: MgmtCounts,
+}
+
+impl Chip {
+    /// Validates `image` and loads it, resolving its SNIPs in `registry`.
+    pub fn new(image: &Image, registry: &SnipRegistry) -> Result<Self, ImageError> {
+        image.validate()?;
+        let mut core_table = vec![u32::MAX; image.chips as usize * CORES_PER_CHIP];
+        for (i, c) in image.cores.iter().enumerate() {
+            core_table[c.addr.chip as usize * CORES_PER_CHIP + c.addr.core as usize] = i as u32;
+        }
+        let lookup = |a: CoreAddr| core_table[a.chip as usize * CORES_PER_CHIP + a.core as usize];
+        let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup)).collect());
+        let states = image.cores.iter().map(CoreState::new).collect();
+        let channels = Channels::new(&image.channels);
+        let mut snips = Vec::new();
+        for name in &image.snips {
+            let snip = registry.create(name).ok_or_else(|| ImageError::Invalid {
+                element: format!("SNIP '{name}'"),
+                rule: format!("is not registered (known: {})", registry.names().collect::<Vec<_>>().join(", ")),
+            })?;
+            for (ch, dir) in snip.channels() {
+                if channels.spec(ch).map(|s| s.dir) != Some(dir) {
+                    return Err(ImageError::Invalid {
+                        element: format!("SNIP '{name}'"),
+                        rule: format!("needs channel '{ch}' ({dir:?}) declared in the image"),
+                    });
+                }
+            }
+            snips.push(LoadedSnip { name: name.clone(), snip });
+        }
+        let mut stimuli = image.stimuli.clone();
+        stimuli.sort_by_key(|s| s.time); // stable: same-step spikes keep image order
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Ok(Chip {
+            image: image.clone(),
+            configs,
+            states,
+            core_table,
+            snips,
+            registry: registry.clone(),
+            channels,
+            stimuli,
+            next_stimulus: 0,
+            time: 0,
+            initialized: false,
+            threads,
+            total_cx: image.cores.iter().map(|c| c.compartments.len()).sum(),
+            workers: None,
+            mgmt: MgmtCounts::default(),
+        })
+    }
+
+    /// The loaded image.
+    pub fn image(&self) -> &Image {
+        &self.image
+    }
+
+    /// Threads the spiking phase may use (1 = always sequential). Results do
+    /// not depend on it.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+        self.workers = None;
+    }
+
+    /// Steps completed.
+    pub fn time(&self) -> u32 {
+        self.time
+    }
+
+    /// Back to the state just after loading: zero state, image biases, empty channels.
+    pub fn reset(&mut self) {
+        let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
+        let threads = self.threads;
+        *self = fresh;
+        self.threads = threads;
+    }
+
+    fn core_index(&self, a: CoreAddr) -> Option<usize> {
+        let i = *self.core_table.get(a.chip as usize * CORES_PER_CHIP + a.core as usize)?;
+        (i != u32::MAX).then_some(i as usize)
+    }
+
+    fn locate(&self, cx: CxAddr) -> Result<(usize, usize), AddrError> {
+        match self.core_index(cx.core) {
+            Some(c) if (cx.cx as usize) < self.configs[c].n_cx => Ok((c, cx.cx as usize)),
+            _ => Err(AddrError::Compartment(cx)),
+        }
+    }
+
+    /// Runs one timestep.
+    pub fn step(&mut self) -> Result<(), SnipFault> {
+        if !self.initialized {
+            self.initialized = true;
+            self.phase_management(Phase::Init)?;
+        }
+        self.time += 1;
+        self.mgmt = MgmtCounts::default();
+        self.phase_spiking();
+        self.phase_management(Phase::PreLearnMgmt)?;
+        self.phase_learning();
+        self.phase_management(Phase::Mgmt)?;
+        self.phase_barrier();
+        Ok(())
+    }
+
+    /// Runs `steps` timesteps.
+    pub fn run(&mut self, steps: u32) -> Result<(), SnipFault> {
+        for _ in 0..steps {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// SPK: every core delivers last step's spikes and updates its compartments.
+    fn phase_spiking(&mut self) {
+        let t = self.time;
+        let threads = self.threads.min(self.configs.len());
+        if threads <= 1 || self.total_cx < PARALLEL_MIN_CX {
+            for (cfg, st) in self.configs.iter().zip(&mut self.states) {
+                st.spiking_phase(cfg, t);
+            }
+            return;
+        }
+        let configs = &self.configs;
+        self.workers
+            .get_or_insert_with(|| Workers::new(Arc::clone(configs), threads))
+            .spiking_phase(&mut self.states, t);
+    }
+
+    /// LRN: images carry no learning rules, so there is nothing to update.
+    fn phase_learning(&mut self) {}
+
+    /// Runs the SNIPs attached to `phase` whose guard holds.
+    fn phase_management(&mut self, phase: Phase) -> Result<(), SnipFault> {
+        if self.snips.is_empty() {
+            return Ok(());
+        }
+        let time_step = if phase == Phase::Init { 0 } else { self.time };
+        let run = RunState { time_step };
+        let table = &self.core_table;
+        let core_of = |a: CoreAddr| -> Option<usize> {
+            let i = *table.get(a.chip as usize * CORES_PER_CHIP + a.core as usize)?;
+            (i != u32::MAX).then_some(i as usize)
+        };
+        for loaded in &mut self.snips {
+            if loaded.snip.phase() != phase || !loaded.snip.guard(&run) {
+                continue;
+            }
+            self.mgmt.runs += 1;
+            let mut ctx = SnipCtx {
+                time_step,
+                configs: &self.configs,
+                states: &mut self.states,
+                core_of: &core_of,
+                channels: &mut self.channels,
+                bias_ports: &self.image.bias_ports,
+                spike_probes: &self.image.spike_probes,
+                counts: &mut self.mgmt,
+            };
+            loaded.snip.run(&mut ctx).map_err(|error| SnipFault { snip: loaded.name.clone(), time_step, error })?;
+        }
+        Ok(())
+    }
+
+    /// Barrier: spikes of this step and stimuli stamped with it move to the
+    /// input queues of the next step.
+    fn phase_barrier(&mut self) {
+        mesh::exchange(&mut self.states);
+        while let Some(s) = self.stimuli.get(self.next_stimulus) {
+            if s.time > self.time {
+                break;
+            }
+            let s = *s;
+            self.next_stimulus += 1;
+            if s.time == self.time {
+                let c = self.core_index(s.axon.core).expect("validated");
+                self.states[c].push_inbox(s.axon.axon);
+            }
+        }
+    }
+
+    // ---- host-side access, between steps --------------------------------
+
+    /// Compartment `cx`'s current u.
+    pub fn u(&self, cx: CxAddr) -> Result<i32, AddrError> {
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].u[i])
+    }
+
+    /// Compartment `cx`'s voltage v.
+    pub fn v(&self, cx: CxAddr) -> Result<i32, AddrError> {
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].v[i])
+    }
+
+    /// Whether `cx` spiked in the last step.
+    pub fn spiked(&self, cx: CxAddr) -> Result<bool, AddrError> {
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].fired.binary_search(&(i as u16)).is_ok())
+    }
+
+    /// Compartment `cx`'s spike counter.
+    pub fn spike_count(&self, cx: CxAddr) -> Result<u32, AddrError> {
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].spike_count[i])
+    }
+
+    /// Writes `cx`'s bias registers; effective from the next step.
+    pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), AddrError> {
+        let (c, i) = self.locate(cx)?;
+        self.states[c].set_bias(i, mant.get(), exp.get());
+        Ok(())
+    }
+
+    /// Sends a spike into `axon` as if stamped with the last completed step:
+    /// it reaches the targets' u in the next step (plus the synapse delay).
+    pub fn inject(&mut self, axon: AxonAddr) -> Result<(), AddrError> {
+        match self.core_index(axon.core) {
+            Some(c) if (axon.axon as usize) < self.configs[c].n_input_axons() => {
+                self.states[c].push_inbox(axon.axon);
+                Ok(())
+            }
+            _ => Err(AddrError::Axon(axon)),
+        }
+    }
+
+    /// Host side of a channel: writes to a host → chip channel.
+    pub fn write_channel(&mut self, name: &str, msg: &[u32]) -> Result<(), ChannelError> {
+        self.channels.write(name, ChannelDir::ToChip, msg)
+    }
+
+    /// Host side of a channel: reads from a chip → host channel.
+    pub fn read_channel(&mut self, name: &str) -> Result<Option<Vec<u32>>, ChannelError> {
+        self.channels.read(name, ChannelDir::ToHost)
+    }
+
+    /// The image's bias ports.
+    pub fn bias_ports(&self) -> &[Symbol] {
+        &self.image.bias_ports
+    }
+
+    /// The image's spike probes.
+    pub fn spike_probes(&self) -> &[Symbol] {
+        &self.image.spike_probes
+    }
+
+    /// Wrap and clip events over all cores since loading.
+    pub fn overflow(&self) -> OverflowLog {
+        let mut total = OverflowLog::default();
+        for s in &self.states {
+            total.add(&s.overflow);
+        }
+        total
+    }
+
+    /// What each core did in the last step, in image core order.
+    pub fn core_counts(&self) -> impl Iterator<Item = (CoreAddr, CoreCounts)> + '_ {
+        self.configs.iter().zip(&self.states).map(|(c, s)| (c.addr, s.counts))
+    }
+
+    /// Management-core work in the last step.
+    pub fn mgmt_counts(&self) -> MgmtCounts {
+        self.mgmt
+    }
+
+    /// Compartments on the board.
+    pub fn n_compartments(&self) -> usize {
+        self.total_cx
+    }
+
+    /// Every compartment on the board, core by core in image order.
+    pub fn compartments(&self) -> impl Iterator<Item = CxAddr> + '_ {
+        self.configs.iter().flat_map(|c| (0..c.n_cx).map(move |i| CxAddr { core: c.addr, cx: i as u16 }))
+    }
+}

@@ -1,0 +1,396 @@
+//! SNIPs: management code on the chip's embedded x86 core (spec §5). A SNIP
+//! is Rust code registered by name in a [`SnipRegistry`]; an image names the
+//! SNIPs it uses and never carries code. Each runs at one [`Phase`] of the
+//! timestep, when its guard says so, and touches the chip only through
+//! [`SnipCtx`], which counts every call for the timing model.
+
+use std::collections::{BTreeMap, VecDeque};
+
+use crate::core::{CoreConfig, CoreState};
+use crate::image::{ChannelDir, ChannelSpec, Symbol};
+use crate::types::{BiasExp, BiasMant, CoreAddr, CxAddr};
+
+/// The timestep phase a SNIP runs in (spec §5; discriminants are NxSDK's values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
+pub enum Phase {
+    /// Once, before the first step.
+    Init = 1,
+    /// After the spiking phase, before learning.
+    PreLearnMgmt = 3,
+    /// After learning: neuron state may be read and written safely.
+    Mgmt = 4,
+}
+
+/// What a guard sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunState {
+    /// The step being run; steps count from 1 (0 during [`Phase::Init`]).
+    pub time_step: u32,
+}
+
+/// Management-core work done in one step (input to the timing model).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MgmtCounts {
+    /// SNIP runs.
+    pub runs: u32,
+    /// Calls through [`SnipCtx`] other than channel calls.
+    pub api_calls: u32,
+    /// Channel messages read or written (by SNIPs or the host).
+    pub channel_messages: u32,
+    /// 32-bit words in those messages.
+    pub channel_words: u32,
+}
+
+/// A channel refused a read or a write.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChannelError {
+    /// No channel of that name is declared in the image.
+    #[error("no channel named '{0}' in the image")]
+    Unknown(String),
+    /// The caller is on the wrong end.
+    #[error("channel '{name}' carries messages {dir:?}; it cannot be {op} from this side")]
+    WrongDirection {
+        /// Channel.
+        name: String,
+        /// Its direction.
+        dir: ChannelDir,
+        /// "read" or "written".
+        op: &'static str,
+    },
+    /// A message longer than the channel's message size.
+    #[error("channel '{name}': message of {words} words exceeds its {max}-word message size")]
+    TooLong {
+        /// Channel.
+        name: String,
+        /// Words offered.
+        words: usize,
+        /// Largest message.
+        max: u32,
+    },
+    /// The channel already holds its slack of messages.
+    #[error("channel '{name}' is full ({slack} messages waiting)")]
+    Full {
+        /// Channel.
+        name: String,
+        /// Its slack.
+        slack: u32,
+    },
+}
+
+/// A SNIP's run failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SnipError {
+    /// A compartment address that is not on the chip.
+    #[error("{0} does not exist on this chip")]
+    NoSuchCompartment(CxAddr),
+    /// A channel refused.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    /// A message that does not follow the SNIP's protocol.
+    #[error("bad message: {0}")]
+    BadMessage(String),
+}
+
+/// The named FIFOs of one chip.
+#[derive(Debug, Clone, Default)]
+pub struct Channels {
+    list: Vec<(ChannelSpec, VecDeque<Vec<u32>>)>,
+}
+
+impl Channels {
+    /// Channels as the image declares them, all empty.
+    pub fn new(specs: &[ChannelSpec]) -> Self {
+        Self { list: specs.iter().map(|s| (s.clone(), VecDeque::new())).collect() }
+    }
+
+    fn find(&mut self, name: &str) -> Result<&mut (ChannelSpec, VecDeque<Vec<u32>>), ChannelError> {
+        self.list.iter_mut().find(|(s, _)| s.name == name).ok_or_else(|| ChannelError::Unknown(name.into()))
+    }
+
+    /// The declared channel called `name`, if any.
+    pub fn spec(&self, name: &str) -> Option<&ChannelSpec> {
+        self.list.iter().map(|(s, _)| s).find(|s| s.name == name)
+    }
+
+    /// Appends a message; `from` is the writer's side.
+    pub fn write(&mut self, name: &str, from: ChannelDir, msg: &[u32]) -> Result<(), ChannelError> {
+        let (spec, q) = self.find(name)?;
+        if spec.dir != from {
+            return Err(ChannelError::WrongDirection { name: name.into(), dir: spec.dir, op: "written" });
+        }
+        if msg.len() > spec.message_words as usize {
+            return Err(ChannelError::TooLong { name: name.into(), words: msg.len(), max: spec.message_words });
+        }
+        if q.len() >= spec.slack as usize {
+            return Err(ChannelError::Full { name: name.into(), slack: spec.slack });
+        }
+        q.push_back(msg.to_vec());
+        Ok(())
+    }
+
+    /// Takes the oldest message; `to` is the reader's side (the direction it reads).
+    pub fn read(&mut self, name: &str, to: ChannelDir) -> Result<Option<Vec<u32>>, ChannelError> {
+        let (spec, q) = self.find(name)?;
+        if spec.dir != to {
+            return Err(ChannelError::WrongDirection { name: name.into(), dir: spec.dir, op: "read" });
+        }
+        Ok(q.pop_front())
+    }
+
+    /// Empties every channel.
+    pub fn clear(&mut self) {
+        for (_, q) in &mut self.list {
+            q.clear();
+        }
+    }
+}
+
+/// The chip state a SNIP may touch, and the only door to it.
+pub struct SnipCtx<'a> {
+    pub(crate) time_step: u32,
+    pub(crate) configs: &'a [CoreConfig],
+    pub(crate) states: &'a mut [CoreState],
+    pub(crate) core_of: &'a dyn Fn(CoreAddr) -> Option<usize>,
+    pub(crate) channels: &'a mut Channels,
+    pub(crate) bias_ports: &'a [Symbol],
+    pub(crate) spike_probes: &'a [Symbol],
+    pub(crate) counts: &'a mut MgmtCounts,
+}
+
+impl SnipCtx<'_> {
+    fn locate(&self, cx: CxAddr) -> Result<(usize, usize), SnipError> {
+        let core = (self.core_of)(cx.core).ok_or(SnipError::NoSuchCompartment(cx))?;
+        if cx.cx as usize >= self.configs[core].n_cx {
+            return Err(SnipError::NoSuchCompartment(cx));
+        }
+        Ok((core, cx.cx as usize))
+    }
+
+    /// The step being run.
+    pub fn time_step(&self) -> u32 {
+        self.time_step
+    }
+
+    /// The image's bias ports, in port order.
+    pub fn bias_ports(&self) -> &[Symbol] {
+        self.bias_ports
+    }
+
+    /// The image's spike probes, in port order.
+    pub fn spike_probes(&self) -> &[Symbol] {
+        self.spike_probes
+    }
+
+    /// Reads a compartment's spike counter.
+    pub fn spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
+        self.counts.api_calls += 1;
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].spike_count[i])
+    }
+
+    /// Reads and clears a compartment's spike counter, as nengo's I/O SNIP does.
+    pub fn take_spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
+        self.counts.api_calls += 1;
+        let (c, i) = self.locate(cx)?;
+        Ok(std::mem::take(&mut self.states[c].spike_count[i]))
+    }
+
+    /// Probes a compartment's current u.
+    pub fn probe_u(&mut self, cx: CxAddr) -> Result<i32, SnipError> {
+        self.counts.api_calls += 1;
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].u[i])
+    }
+
+    /// Probes a compartment's voltage v.
+    pub fn probe_v(&mut self, cx: CxAddr) -> Result<i32, SnipError> {
+        self.counts.api_calls += 1;
+        let (c, i) = self.locate(cx)?;
+        Ok(self.states[c].v[i])
+    }
+
+    /// Writes a compartment's bias registers; effective from the next step.
+    pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), SnipError> {
+        self.counts.api_calls += 1;
+        let (c, i) = self.locate(cx)?;
+        self.states[c].set_bias(i, mant.get(), exp.get());
+        Ok(())
+    }
+
+    /// Takes the oldest message from a host → chip channel.
+    pub fn read_channel(&mut self, name: &str) -> Result<Option<Vec<u32>>, SnipError> {
+        let msg = self.channels.read(name, ChannelDir::ToChip)?;
+        if let Some(m) = &msg {
+            self.counts.channel_messages += 1;
+            self.counts.channel_words += m.len() as u32;
+        }
+        Ok(msg)
+    }
+
+    /// Appends a message to a chip → host channel.
+    pub fn write_channel(&mut self, name: &str, msg: &[u32]) -> Result<(), SnipError> {
+        self.channels.write(name, ChannelDir::ToHost, msg)?;
+        self.counts.channel_messages += 1;
+        self.counts.channel_words += msg.len() as u32;
+        Ok(())
+    }
+}
+
+/// Management code attached to a phase of the timestep.
+pub trait Snip: Send {
+    /// The phase it runs in.
+    fn phase(&self) -> Phase;
+    /// Whether to run this step; every step by default.
+    fn guard(&self, _run: &RunState) -> bool {
+        true
+    }
+    /// Channels the SNIP needs; the image must declare them.
+    fn channels(&self) -> Vec<(&'static str, ChannelDir)> {
+        Vec::new()
+    }
+    /// The work.
+    fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError>;
+}
+
+/// Builds a fresh SNIP instance.
+pub type SnipFactory = fn() -> Box<dyn Snip>;
+
+/// SNIPs by name. Images refer to these names.
+#[derive(Clone)]
+pub struct SnipRegistry {
+    factories: BTreeMap<String, SnipFactory>,
+}
+
+impl SnipRegistry {
+    /// An empty registry.
+    pub fn empty() -> Self {
+        Self { factories: BTreeMap::new() }
+    }
+
+    /// The SNIPs that ship with chipemu: [`IoSnip`] as `"io"`.
+    pub fn builtin() -> Self {
+        let mut r = Self::empty();
+        r.register(IoSnip::NAME, || Box::new(IoSnip::default()));
+        r
+    }
+
+    /// Adds or replaces a SNIP.
+    pub fn register(&mut self, name: &str, factory: SnipFactory) {
+        self.factories.insert(name.to_string(), factory);
+    }
+
+    /// A new instance of the SNIP called `name`.
+    pub fn create(&self, name: &str) -> Option<Box<dyn Snip>> {
+        self.factories.get(name).map(|f| f())
+    }
+
+    /// Registered names, sorted.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.factories.keys().map(String::as_str)
+    }
+}
+
+impl Default for SnipRegistry {
+    fn default() -> Self {
+        Self::builtin()
+    }
+}
+
+/// A decoded `io.bias` message.
+struct BiasFrame {
+    seq: u32,
+    n_steps: u32,
+    entries: Vec<(CxAddr, BiasMant, BiasExp)>,
+}
+
+/// The control loop's I/O SNIP (paper Fig. "control loop"): at [`Phase::Mgmt`]
+/// it applies the bias frames the host wrote and, after the frame's number of
+/// steps, writes the spike probes' counts back and clears them.
+///
+/// `io.bias` (host → chip): `[seq, n_steps, n, (cx_word, bias_mant as i32, bias_exp) × n]`.
+/// Biases are applied at the management phase of the frame's first step, so,
+/// as on the chip, they act from the step after (one step of latency).
+///
+/// `io.spikes` (chip → host): `[seq, time_step, k, count × k]`, one count per
+/// spike probe of the image, over the frame's `n_steps` steps.
+#[derive(Debug, Default)]
+pub struct IoSnip {
+    pending: Option<(u32, u32)>,
+}
+
+impl IoSnip {
+    /// Registered name.
+    pub const NAME: &'static str = "io";
+    /// Host → chip channel.
+    pub const BIAS_CHANNEL: &'static str = "io.bias";
+    /// Chip → host channel.
+    pub const SPIKE_CHANNEL: &'static str = "io.spikes";
+
+    fn parse(msg: &[u32]) -> Result<BiasFrame, SnipError> {
+        let bad = |r: String| SnipError::BadMessage(r);
+        let [seq, n_steps, n, rest @ ..] = msg else {
+            return Err(bad(format!("bias frame of {} words has no header", msg.len())));
+        };
+        if rest.len() != *n as usize * 3 {
+            return Err(bad(format!("bias frame announces {n} entries but carries {} words", rest.len())));
+        }
+        if *n_steps == 0 {
+            return Err(bad("bias frame asks for 0 steps".into()));
+        }
+        let mut out = Vec::with_capacity(*n as usize);
+        for (i, e) in rest.chunks_exact(3).enumerate() {
+            let cx = CxAddr::from_word(e[0])
+                .ok_or_else(|| bad(format!("entry {i}: {:#x} is not a compartment address", e[0])))?;
+            let mant = BiasMant::new(e[1] as i32 as i16)
+                .ok()
+                .filter(|m| m.get() as i32 == e[1] as i32)
+                .ok_or_else(|| bad(format!("entry {i}: bias mantissa {} is outside ±4095", e[1] as i32)))?;
+            let exp = u8::try_from(e[2])
+                .ok()
+                .and_then(|x| BiasExp::new(x).ok())
+                .ok_or_else(|| bad(format!("entry {i}: bias exponent {} is outside 0..=7", e[2])))?;
+            out.push((cx, mant, exp));
+        }
+        Ok(BiasFrame { seq: *seq, n_steps: *n_steps, entries: out })
+    }
+}
+
+impl Snip for IoSnip {
+    fn phase(&self) -> Phase {
+        Phase::Mgmt
+    }
+
+    fn channels(&self) -> Vec<(&'static str, ChannelDir)> {
+        vec![(Self::BIAS_CHANNEL, ChannelDir::ToChip), (Self::SPIKE_CHANNEL, ChannelDir::ToHost)]
+    }
+
+    fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError> {
+        if self.pending.is_none() {
+            if let Some(msg) = ctx.read_channel(Self::BIAS_CHANNEL)? {
+                let BiasFrame { seq, n_steps, entries } = Self::parse(&msg)?;
+                for &(cx, _, _) in &entries {
+                    ctx.locate(cx)?; // all or nothing: check every address first
+                }
+                for (cx, mant, exp) in entries {
+                    ctx.set_bias(cx, mant, exp)?;
+                }
+                self.pending = Some((seq, n_steps));
+            }
+        }
+        if let Some((seq, left)) = self.pending {
+            if left > 1 {
+                self.pending = Some((seq, left - 1));
+            } else {
+                self.pending = None;
+                let probes: Vec<CxAddr> = ctx.spike_probes().iter().map(|s| s.cx).collect();
+                let mut out = Vec::with_capacity(3 + probes.len());
+                out.extend([seq, ctx.time_step(), probes.len() as u32]);
+                for cx in probes {
+                    out.push(ctx.take_spike_count(cx)?);
+                }
+                ctx.write_channel(Self::SPIKE_CHANNEL, &out)?;
+            }
+        }
+        Ok(())
+    }
+}
