@@ -223,7 +223,7 @@ proptest! {
 #[test]
 fn threads_do_not_change_results() {
     let img = chip::networks::chip_network(17, 7); // 17,408 compartments: above the parallel threshold
-    assert!(17 * 1024 >= chip::emulator::PARALLEL_MIN_CX);
+    const { assert!(17 * 1024 >= chip::emulator::PARALLEL_MIN_CX) };
     let run = |threads| {
         let mut chip = Chip::new(&img, &SnipRegistry::builtin()).unwrap();
         chip.set_threads(threads);
