@@ -368,3 +368,13 @@ fn snip_bias_write() {
     assert!(chip.mgmt_counts().api_calls > 0);
     golden!("snip_bias_write", rows);
 }
+
+/// `chip/examples/facilitation.img` (the README's first command runs it) is
+/// exactly the image the library builds; regenerate it with
+/// `cargo run -p chip --example facilitation -- --save chip/examples/facilitation.img`.
+#[test]
+fn shipped_example_image_is_current() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/facilitation.img");
+    let shipped = std::fs::read(path).unwrap();
+    assert!(shipped == chip::networks::facilitation().to_bytes(), "{path} is stale");
+}

@@ -1,1 +1,52 @@
-//! End-to-end tests live in `tests/`; this crate has no library code of its own.
+//! Helpers for the end-to-end tests in `tests/`: locate (and build) the
+//! workspace's binaries and give each test its own scratch directory.
+#![deny(missing_docs)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// Path of the workspace binary `name` (built once per test process, in the
+/// same profile as the running tests).
+pub fn bin(name: &str) -> PathBuf {
+    static BUILT: OnceLock<()> = OnceLock::new();
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/e2e-… → target/<profile>/
+    let dir = exe.parent().and_then(Path::parent).expect("target profile dir").to_path_buf();
+    BUILT.get_or_init(|| {
+        let release = dir.file_name().is_some_and(|n| n == "release");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "--quiet", "--bins", "--workspace"]);
+        if release {
+            cmd.arg("--release");
+        }
+        let status = cmd.status().expect("cargo runs");
+        assert!(status.success(), "building the workspace binaries failed");
+    });
+    dir.join(name)
+}
+
+/// A fresh directory under the system temp dir, removed when dropped.
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    /// Creates `chipemu-e2e-<tag>-<pid>`.
+    pub fn new(tag: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("chipemu-e2e-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        Scratch(dir)
+    }
+
+    /// A path inside the directory.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

@@ -93,6 +93,10 @@ enum Workload {
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        // `chipemu … | head` closing the pipe early is not an error.
+        Err(e) if e.downcast_ref::<io::Error>().is_some_and(|e| e.kind() == io::ErrorKind::BrokenPipe) => {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("chipemu: error: {e:#}");
             ExitCode::from(2)
@@ -147,17 +151,9 @@ fn run_image(
     let mut writer = ProbeWriter::new(sink, format, list)?;
     for _ in 0..steps {
         chip.step()?;
-        if let Err(e) = writer.record(&chip) {
-            if e.kind() == io::ErrorKind::BrokenPipe {
-                return Ok(()); // `chipemu run … | head` is fine
-            }
-            return Err(e.into());
-        }
+        writer.record(&chip)?;
     }
-    match writer.finish() {
-        Err(e) if e.kind() != io::ErrorKind::BrokenPipe => return Err(e.into()),
-        _ => {}
-    }
+    writer.finish()?;
     let ov = chip.overflow();
     if ov != Default::default() {
         eprintln!(

@@ -1,0 +1,121 @@
+//! `chipemu` as a user runs it: examples, probes in CSV and JSON lines,
+//! determinism across runs, bad input with a clear message and exit code 2.
+
+use std::process::{Command, Output};
+
+use e2e::{bin, Scratch};
+
+fn chipemu(args: &[&str]) -> Output {
+    Command::new(bin("chipemu")).args(args).output().expect("chipemu runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn example_then_run_writes_csv_probes() {
+    let dir = Scratch::new("csv");
+    let img = dir.path("fac.img");
+    let o = chipemu(&["example", "facilitation", "-o", img.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "12", "--probe", "root", "--probe", "leaf"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "step,probe,chip,core,cx,u,v,spike");
+    assert_eq!(lines.len(), 1 + 12 * 2);
+    // The root of the facilitation module spikes first at step 11 (golden trace).
+    assert_eq!(lines[1 + 10 * 2], "11,root,0,0,1,0,0,1");
+    assert_eq!(lines[2], "1,leaf,0,0,0,0,0,0");
+}
+
+#[test]
+fn runs_are_byte_identical_and_jsonl_parses() {
+    let dir = Scratch::new("jsonl");
+    let img = dir.path("jaco.img");
+    assert!(chipemu(&["example", "jaco60", "-o", img.to_str().unwrap()]).status.success());
+    let outs: Vec<Vec<u8>> = (0..2)
+        .map(|i| {
+            let out = dir.path(&format!("run{i}.jsonl"));
+            let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "200", "--out", out.to_str().unwrap()]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            std::fs::read(out).unwrap()
+        })
+        .collect();
+    assert_eq!(outs[0], outs[1], "two runs of one image differ");
+    let text = String::from_utf8(outs[0].clone()).unwrap();
+    assert_eq!(text.lines().count(), 200 * 60);
+    let spikes = text
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).expect("each line is JSON"))
+        .filter(|r| r["spike"] == true)
+        .count();
+    assert!(spikes > 0);
+}
+
+#[test]
+fn the_shipped_readme_image_runs() {
+    let img = concat!(env!("CARGO_MANIFEST_DIR"), "/../chip/examples/facilitation.img");
+    let o = chipemu(&["run", img, "--steps", "60", "--probe", "root"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().count(), 61);
+}
+
+#[test]
+fn bad_images_are_refused_with_exit_2() {
+    let dir = Scratch::new("bad");
+    let junk = dir.path("junk.img");
+    std::fs::write(&junk, b"definitely not an image").unwrap();
+    let o = chipemu(&["run", junk.to_str().unwrap(), "--steps", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a chipemu image"), "{}", stderr(&o));
+
+    let img = dir.path("fac.img");
+    assert!(chipemu(&["example", "facilitation", "-o", img.to_str().unwrap()]).status.success());
+    let mut bytes = std::fs::read(&img).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    let cut = dir.path("cut.img");
+    std::fs::write(&cut, bytes).unwrap();
+    let o = chipemu(&["run", cut.to_str().unwrap(), "--steps", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("truncated"), "{}", stderr(&o));
+
+    let missing = dir.path("missing.img");
+    let o = chipemu(&["run", missing.to_str().unwrap(), "--steps", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.img"), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_arguments_are_refused_with_exit_2() {
+    let dir = Scratch::new("args");
+    let img = dir.path("fac.img");
+    assert!(chipemu(&["example", "facilitation", "-o", img.to_str().unwrap()]).status.success());
+    let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "5", "--probe", "nosuch"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("probe 'nosuch'"), "{}", stderr(&o));
+    let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "5", "--probe", "0:0:7"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("chip 0 core 0 cx 7 does not exist"), "{}", stderr(&o));
+    let o = chipemu(&["run", img.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "missing --steps");
+    let o = chipemu(&["bench", "--seconds", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn bench_json_has_the_documented_fields() {
+    let o = chipemu(&["bench", "--json", "--seconds", "0.05", "--workload", "jaco60"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["workload"], "jaco60");
+    assert_eq!(r["compartments"], 60);
+    for field in ["steps_per_s", "compartment_updates_per_s"] {
+        assert!(r[field].as_f64().is_some_and(|x| x > 0.0), "{field} in {r}");
+    }
+}
