@@ -98,7 +98,10 @@ impl SpikeSink<'_> {
     fn spike(&mut self, cx: usize, cfg: &CoreConfig) {
         self.count[cx] = self.count[cx].wrapping_add(1);
         self.fired.push(cx as u16);
-        self.outbox.extend_from_slice(&cfg.out_dest[cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize]);
+        // Fan-outs are short: a plain loop beats a memcpy call.
+        for &m in &cfg.out_dest[cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize] {
+            self.outbox.push(m);
+        }
     }
 }
 
@@ -540,9 +543,23 @@ impl CoreState {
             for (k, x) in wraps.iter_mut().zip(w) {
                 *k += x;
             }
-            for cx in a..b {
-                if self.spiked[cx] != 0 {
-                    sink.spike(cx, cfg);
+            // About 5 % spike: skip eight silent compartments at a time.
+            let flags = &self.spiked[a..b];
+            let mut chunks = flags.chunks_exact(8);
+            let mut base = a;
+            for chunk in &mut chunks {
+                if u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) != 0 {
+                    for (k, &f) in chunk.iter().enumerate() {
+                        if f != 0 {
+                            sink.spike(base + k, cfg);
+                        }
+                    }
+                }
+                base += 8;
+            }
+            for (k, &f) in chunks.remainder().iter().enumerate() {
+                if f != 0 {
+                    sink.spike(base + k, cfg);
                 }
             }
         }
