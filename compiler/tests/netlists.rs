@@ -1,0 +1,130 @@
+//! The compiler on real files: every shipped netlist compiles to the paper's
+//! resource figures and runs on the emulator; every bad netlist in
+//! `tests/bad/` fails with the error its first line expects, at its line and
+//! column.
+
+use std::path::Path;
+
+use chip::{Chip, SnipRegistry};
+use compiler::{compile_file, netlist, report::report, shipped_netlists_dir};
+
+#[test]
+fn shipped_netlists_match_the_papers_resources() {
+    for (name, cx, connections) in [("one_joint", 10, 8), ("reacher", 20, 18), ("jaco", 60, 66)] {
+        let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
+        let r = report(&c.image);
+        assert_eq!((r.compartments, r.connections, r.cores, r.chips), (cx, connections, 1, 1), "{name}");
+        assert!(c.report.deviations.is_empty(), "{name}: {:?}", c.report.deviations);
+    }
+}
+
+#[test]
+fn shipped_netlists_run_on_the_chip() {
+    for name in ["one_joint", "reacher", "jaco"] {
+        let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
+        // Round trip through the file format, as `netlist compile` + `chipemu run` do.
+        let image = chip::Image::from_bytes(&c.image.to_bytes()).unwrap();
+        let mut chip = Chip::new(&image, &SnipRegistry::builtin()).unwrap();
+        // Drive every ePPC− port: the extensors must fire, the flexors stay silent.
+        for port in chip.bias_ports().to_vec() {
+            let mant = if port.name.ends_with("eppc_neg") { 600 } else { 0 };
+            chip.set_bias(port.cx, chip::types::BiasMant::new(mant).unwrap(), chip::types::BiasExp::new(4).unwrap())
+                .unwrap();
+        }
+        chip.run(300).unwrap();
+        for probe in chip.spike_probes().to_vec() {
+            let n = chip.spike_count(probe.cx).unwrap();
+            if probe.name.ends_with(".e") || probe.name == "e" {
+                assert!(n > 0, "{name}: {} never fired", probe.name);
+            } else {
+                assert_eq!(n, 0, "{name}: {} fired without drive", probe.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn ports_and_channels_follow_the_netlist() {
+    let c = compile_file(&shipped_netlists_dir().join("jaco.toml")).unwrap();
+    assert_eq!(c.image.bias_ports.len(), 24);
+    assert_eq!(c.image.spike_probes.len(), 12);
+    assert_eq!(c.image.bias_ports[0].name, "j1.eppc_pos");
+    assert_eq!(c.image.snips, vec!["io".to_string()]);
+    let bias = c.image.channels.iter().find(|ch| ch.name == "io.bias").unwrap();
+    assert_eq!(bias.message_words, 3 + 3 * 24);
+}
+
+#[test]
+fn bad_netlists_fail_where_they_say() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad");
+    let mut seen = 0;
+    let mut wrong = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expect = text.lines().next().and_then(|l| l.strip_prefix("# expect: ")).expect("first line: # expect: …");
+        let err = compile_file(&path).expect_err(&format!("{} compiled", path.display())).to_string();
+        let want = format!("{}:{expect}", path.display());
+        if !err.starts_with(&want) {
+            wrong.push(format!("  expected: {want}\n       got: {err}"));
+        }
+        seen += 1;
+    }
+    assert!(wrong.is_empty(), "\n{}", wrong.join("\n"));
+    assert!(seen >= 12, "only {seen} bad netlists");
+}
+
+#[test]
+fn chip_units_pass_through_unchanged() {
+    let text = r#"
+        [network]
+        name = "hw"
+        [[population]]
+        name = "a"
+        decay_convention = "nxsdk"
+        decay_u = 4096
+        decay_v = 2048
+        vth_mant = 300
+        bias_mant = -12
+        bias_exp = 3
+        refract_delay = 5
+        [[source]]
+        name = "s"
+        times = [1, 4]
+        [[connection]]
+        from = "s"
+        to = "a"
+        weight_mant = -7
+        weight_exp = 2
+        delay = 3
+    "#;
+    let net = netlist::parse_str(Path::new("hw.toml"), text).unwrap();
+    let c = compiler::compile(&net).unwrap();
+    let core = &c.image.cores[0];
+    let p = core.cx_profiles[0];
+    assert_eq!(
+        (p.decay_u.get(), p.decay_v.get(), p.refract_delay.get()),
+        (4095, 2048, 5),
+        "nxsdk decay_u 4096 is register 4095"
+    );
+    assert_eq!(core.vth_profiles[0].get(), 300);
+    assert_eq!((core.compartments[0].bias_mant.get(), core.compartments[0].bias_exp.get()), (-12, 3));
+    let s = core.input_axons[0].synapses[0];
+    assert_eq!((s.weight_mant, s.delay.get()), (-7, 3));
+    assert_eq!(core.synapse_formats[s.format as usize].weight_exp.get(), 2);
+    assert_eq!(c.image.stimuli.iter().map(|s| s.time).collect::<Vec<_>>(), vec![1, 4]);
+}
+
+/// The complete example in docs/netlist.md compiles as documented.
+#[test]
+fn the_documented_example_compiles() {
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/netlist.md")).unwrap();
+    let start = doc.rfind("```toml\n").expect("a toml example") + "```toml\n".len();
+    let end = start + doc[start..].find("```").unwrap();
+    let net = netlist::parse_str(Path::new("docs/netlist.md"), &doc[start..end]).unwrap();
+    let c = compiler::compile(&net).unwrap();
+    let r = report(&c.image);
+    assert_eq!((r.compartments, r.connections), (3, 2));
+    assert_eq!(c.image.stimuli.len(), 3);
+    assert_eq!(c.image.bias_ports[0].name, "drive");
+}
