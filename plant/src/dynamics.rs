@@ -19,7 +19,7 @@ impl<const N: usize> Arm<N> {
         self.mass_matrix_at(&self.frames(q))
     }
 
-    fn mass_matrix_at(&self, f: &Frames<N>) -> SMatrix<f64, N, N> {
+    pub(crate) fn mass_matrix_at(&self, f: &Frames<N>) -> SMatrix<f64, N, N> {
         // Subtree mass, first moment Σ m c and inertia about the world origin.
         let (mut mass, mut moment, mut inertia_o) = (0.0, Vector3::zeros(), Matrix3::zeros());
         let mut m = SMatrix::<f64, N, N>::zeros();
@@ -60,7 +60,12 @@ impl<const N: usize> Arm<N> {
         self.inverse_dynamics_at(&self.frames(q), qd, qdd)
     }
 
-    fn inverse_dynamics_at(&self, f: &Frames<N>, qd: &SVector<f64, N>, qdd: &SVector<f64, N>) -> SVector<f64, N> {
+    pub(crate) fn inverse_dynamics_at(
+        &self,
+        f: &Frames<N>,
+        qd: &SVector<f64, N>,
+        qdd: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
         let mut force = [Vector3::zeros(); N];
         let mut moment = [Vector3::zeros(); N];
         // Forward: velocities and accelerations; gravity enters as a base
@@ -139,10 +144,13 @@ impl<const N: usize> Arm<N> {
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
     ) -> (SMatrix<f64, N, N>, SVector<f64, N>) {
-        let f = self.frames(q);
-        let m = self.mass_matrix_at(&f);
+        let (m, bias) = if self.is_planar() {
+            self.planar_mass_and_bias(q, qd)
+        } else {
+            let f = self.frames(q);
+            (self.mass_matrix_at(&f), self.inverse_dynamics_at(&f, qd, &SVector::zeros()))
+        };
         let damping = SVector::<f64, N>::from_fn(|i, _| self.bodies[i].damping * qd[i]);
-        let bias = self.inverse_dynamics_at(&f, qd, &SVector::zeros());
         (m, tau - bias - damping + self.limit_forces(q, qd, &m))
     }
 

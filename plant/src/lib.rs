@@ -21,6 +21,7 @@ pub mod ik;
 pub mod kinematics;
 pub mod model;
 pub mod osc;
+pub mod planar;
 pub mod replay;
 
 pub use model::{Arm, Body, Integrator, State};
