@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::emulator::Chip;
 use crate::image::Image;
 use crate::snip::SnipRegistry;
+use crate::timing::CostTable;
 
 /// One benchmark result; `chipemu bench --json` prints one per line.
 #[derive(Debug, Clone, Serialize)]
@@ -30,10 +31,12 @@ pub struct BenchResult {
     pub syn_ops_per_step: f64,
 }
 
-/// Runs `image` for at least `min_time` after a warm-up and reports the rate.
-pub fn measure(image: &Image, threads: usize, min_time: Duration) -> BenchResult {
+/// Runs `image` for at least `min_time` after a warm-up and reports the
+/// rate; with `timing`, the cost model runs every step too.
+pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option<&'static CostTable>) -> BenchResult {
     let mut chip = Chip::new(image, &SnipRegistry::builtin()).expect("benchmark images are valid");
     chip.set_threads(threads);
+    chip.set_timing(timing);
     let n_cx = chip.n_compartments();
     let step = |chip: &mut Chip| chip.step().expect("benchmark images have no SNIPs");
     for _ in 0..200 {
@@ -58,7 +61,7 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration) -> BenchResult
     }
     let secs = start.elapsed().as_secs_f64();
     BenchResult {
-        workload: image.name.clone(),
+        workload: if timing.is_some() { format!("{}+timing", image.name) } else { image.name.clone() },
         steps_per_s: steps as f64 / secs,
         compartment_updates_per_s: (steps * n_cx as u64) as f64 / secs,
         compartments: n_cx,

@@ -91,6 +91,7 @@ struct SpikeSink<'a> {
     count: &'a mut [u32],
     fired: &'a mut Vec<u16>,
     outbox: &'a mut Vec<SpikeMsg>,
+    hops: crate::mesh::Hops,
 }
 
 impl SpikeSink<'_> {
@@ -98,9 +99,14 @@ impl SpikeSink<'_> {
     fn spike(&mut self, cx: usize, cfg: &CoreConfig) {
         self.count[cx] = self.count[cx].wrapping_add(1);
         self.fired.push(cx as u16);
+        let range = cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize;
         // Fan-outs are short: a plain loop beats a memcpy call.
-        for &m in &cfg.out_dest[cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize] {
+        for (&m, h) in cfg.out_dest[range.clone()].iter().zip(&cfg.out_hops[range]) {
             self.outbox.push(m);
+            self.hops.east_west += h.east_west;
+            self.hops.north_south += h.north_south;
+            self.hops.chip_east_west += h.chip_east_west;
+            self.hops.chip_north_south += h.chip_north_south;
         }
     }
 }
@@ -121,18 +127,21 @@ struct Lanes<'a> {
 
 /// §1 steps 3–10 for compartments outside trees, written without branches
 /// so that it vectorizes; built for AVX2 and SSE4.1 and picked at run time.
-/// Returns the wrap/clip counts: q0, u, u2, v high, v low.
+/// Returns the wrap/clip counts (q0, u, u2, v high, v low) and the number of
+/// active updates.
 #[multiversion::multiversion(targets("x86_64+avx2", "x86_64+sse4.1"))]
 #[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
-fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 5] {
+fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
     let n = l.q.len();
     let (u, v, refractory, spiked) = (&mut l.u[..n], &mut l.v[..n], &mut l.refractory[..n], &mut l.spiked[..n]);
     let (bias, r_u, r_v, vth, refract) = (&l.bias[..n], &l.r_u[..n], &l.r_v[..n], &l.vth[..n], &l.refract[..n]);
-    let (mut q_w, mut u_w, mut u2_w, mut hi, mut lo) = (0u32, 0u32, 0u32, 0u32, 0u32);
+    let (mut q_w, mut u_w, mut u2_w, mut hi, mut lo, mut active) = (0u32, 0u32, 0u32, 0u32, 0u32, 0u32);
     for cx in 0..n {
         // Step 3: this step's input, wrapped to 22 bits; the slot is reused.
         let q_raw = l.q[cx];
         l.q[cx] = 0;
+        // Work to do (the timing model's "active" update).
+        active += u32::from((q_raw | u[cx] | v[cx] | bias[cx] | refractory[cx]) != 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
         // Step 4: current decays toward zero, then takes the input.
         let u_raw = decay_trunc0_24(u[cx], r_u[cx]) + q0;
@@ -156,7 +165,7 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 5] {
         hi += u32::from(v_raw > vmax);
         lo += u32::from(v_raw < vmin);
     }
-    [q_w, u_w, u2_w, hi, lo]
+    [q_w, u_w, u2_w, hi, lo, active]
 }
 
 /// The dendritic stack of one core during one update (depth checked at load
@@ -170,14 +179,15 @@ struct Stack {
 /// trees, sequentially in index order. Same arithmetic as [`plain_kernel`]
 /// plus the join at step 5, the threshold behaviours and the stack pushes.
 #[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
-fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> [u32; 5] {
+fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> [u32; 6] {
     let n = l.q.len();
     let (vmin, vmax) = (cfg.vmin, cfg.vmax);
-    let mut w = [0u32; 5];
+    let mut w = [0u32; 6];
     for cx in 0..n {
         let d = &cfg.dynamics[kinds[cx] as usize];
         let q_raw = l.q[cx];
         l.q[cx] = 0;
+        w[5] += u32::from((q_raw | l.u[cx] | l.v[cx] | l.bias[cx] | l.refractory[cx]) != 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
         let u_raw = decay_trunc0_24(l.u[cx], d.r_u) + q0;
         let u = wrap_signed(u_raw, U_BITS);
@@ -265,6 +275,8 @@ pub struct CoreConfig {
     synapses: Vec<SynapseEntry>,
     out_start: Vec<u32>,
     out_dest: Vec<SpikeMsg>,
+    /// Hops of each output axon, parallel to `out_dest`.
+    out_hops: Vec<crate::mesh::Hops>,
 }
 
 /// Counts of what one core did in one timestep (input to the timing model).
@@ -274,12 +286,27 @@ pub struct CoreCounts {
     pub axons_in: u32,
     /// Synapses those spikes reached (synaptic operations).
     pub syn_ops: u32,
+    /// Of those, synapses with a delay (their input waits in a later slot).
+    pub delayed_syn_ops: u32,
     /// Compartments updated.
     pub cx_updates: u32,
+    /// Update slots: the core updates in groups of 4 (spec §1, numUpdates).
+    pub update_slots: u32,
+    /// Compartments whose update had work to do: input, nonzero u or v,
+    /// a bias or a refractory count.
+    pub active_updates: u32,
     /// Compartments that spiked.
     pub spikes: u32,
     /// Spike messages sent through output axons.
     pub msgs_out: u32,
+    /// Tile-to-tile hops east–west those messages travel.
+    pub hops_east_west: u32,
+    /// Tile-to-tile hops north–south.
+    pub hops_north_south: u32,
+    /// Chip-to-chip hops east–west.
+    pub chip_hops_east_west: u32,
+    /// Chip-to-chip hops north–south.
+    pub chip_hops_north_south: u32,
 }
 
 /// Wrap and clip events, per site (spec: overflow is behaviour, not an error).
@@ -355,6 +382,7 @@ impl CoreConfig {
             synapses: Vec::new(),
             out_start: vec![0; n_cx + 1],
             out_dest: Vec::with_capacity(img.output_axons.len()),
+            out_hops: Vec::with_capacity(img.output_axons.len()),
         };
         for cx in &img.compartments {
             let p = &img.cx_profiles[cx.cx_profile as usize];
@@ -415,9 +443,11 @@ impl CoreConfig {
         }
         let mut fill = cfg.out_start.clone();
         cfg.out_dest.resize(img.output_axons.len(), SpikeMsg { core: 0, axon: 0 });
+        cfg.out_hops.resize(img.output_axons.len(), crate::mesh::Hops::default());
         for out in &img.output_axons {
             let slot = &mut fill[out.source as usize];
             cfg.out_dest[*slot as usize] = SpikeMsg { core: core_index(out.target.core), axon: out.target.axon };
+            cfg.out_hops[*slot as usize] = crate::mesh::hops(img.addr, out.target.core);
             *slot += 1;
         }
         cfg
@@ -499,11 +529,14 @@ impl CoreState {
             let list = &cfg.synapses[cfg.axon_start[a] as usize..cfg.axon_start[a + 1] as usize];
             self.counts.axons_in += 1;
             self.counts.syn_ops += list.len() as u32;
+            let mut delayed = 0u32;
             for s in list {
+                delayed += u32::from(s.delay() != 0);
                 let slot = (t as usize + s.delay()) & cfg.ring_mask;
                 let q = &mut self.q[slot * n + s.target()];
                 *q = q.wrapping_add(s.weight());
             }
+            self.counts.delayed_syn_ops += delayed;
         }
         self.inbox.clear();
     }
@@ -518,10 +551,14 @@ impl CoreState {
         self.spiked.resize(n, 0);
         let p = &cfg.plain;
         let q = &mut self.q[row..row + n];
-        let mut sink =
-            SpikeSink { count: &mut self.spike_count[..n], fired: &mut self.fired, outbox: &mut self.outbox };
+        let mut sink = SpikeSink {
+            count: &mut self.spike_count[..n],
+            fired: &mut self.fired,
+            outbox: &mut self.outbox,
+            hops: crate::mesh::Hops::default(),
+        };
         let mut stack = Stack { entries: [StackEntry::default(); STACK_DEPTH], len: 0 };
-        let mut wraps = [0u32; 5];
+        let mut wraps = [0u32; 6];
         for &(a, b, in_tree) in &cfg.runs {
             let lanes = Lanes {
                 q: &mut q[a..b],
@@ -563,9 +600,16 @@ impl CoreState {
                 }
             }
         }
+        let hops = sink.hops;
         self.counts.cx_updates = n as u32;
+        self.counts.update_slots = n.div_ceil(4) as u32 * 4;
+        self.counts.active_updates = wraps[5];
         self.counts.spikes = self.fired.len() as u32;
         self.counts.msgs_out = self.outbox.len() as u32;
+        self.counts.hops_east_west = hops.east_west;
+        self.counts.hops_north_south = hops.north_south;
+        self.counts.chip_hops_east_west = hops.chip_east_west;
+        self.counts.chip_hops_north_south = hops.chip_north_south;
         self.overflow.add(&OverflowLog {
             q_wraps: wraps[0] as u64,
             u_wraps: wraps[1] as u64,

@@ -7,6 +7,7 @@ use crate::image::{ChannelDir, Image, ImageError, Stimulus, Symbol};
 use crate::mesh;
 use crate::snip::{ChannelError, Channels, MgmtCounts, Phase, RunState, Snip, SnipCtx, SnipError, SnipRegistry};
 use crate::spec::CORES_PER_CHIP;
+use crate::timing::{CoreTiming, CostTable, StepTiming};
 use crate::types::{AxonAddr, BiasExp, BiasMant, CoreAddr, CxAddr};
 use crate::workers::Workers;
 use std::sync::Arc;
@@ -61,6 +62,17 @@ pub struct Chip {
     total_cx: usize,
     workers: Option<Workers>,
     mgmt: MgmtCounts,
+    timing: Option<Timing>,
+}
+
+/// The cost model while it is on: the table, the last step, the run so far.
+struct Timing {
+    table: &'static CostTable,
+    tiles: u64,
+    chips: u64,
+    last: StepTiming,
+    total: StepTiming,
+    steps: u64,
 }
 
 impl Chip {
@@ -110,6 +122,7 @@ impl Chip {
             total_cx: image.cores.iter().map(|c| c.compartments.len()).sum(),
             workers: None,
             mgmt: MgmtCounts::default(),
+            timing: None,
         })
     }
 
@@ -133,9 +146,10 @@ impl Chip {
     /// Back to the state just after loading: zero state, image biases, empty channels.
     pub fn reset(&mut self) {
         let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
-        let threads = self.threads;
+        let (threads, table) = (self.threads, self.timing.as_ref().map(|t| t.table));
         *self = fresh;
         self.threads = threads;
+        self.set_timing(table);
     }
 
     fn core_index(&self, a: CoreAddr) -> Option<usize> {
@@ -163,7 +177,53 @@ impl Chip {
         self.phase_learning();
         self.phase_management(Phase::Mgmt)?;
         self.phase_barrier();
+        if let Some(t) = &mut self.timing {
+            let cores = self.configs.iter().zip(&self.states).map(|(c, s)| (c.addr, &s.counts));
+            t.last = t.table.step(cores, &self.mgmt, t.tiles, t.chips);
+            t.total.accumulate(&t.last);
+            t.steps += 1;
+        }
         Ok(())
+    }
+
+    /// Turns the cost model on with `table` (or off with `None`); totals
+    /// restart. The counts behind it are always kept, so this costs little.
+    pub fn set_timing(&mut self, table: Option<&'static CostTable>) {
+        self.timing = table.map(|table| {
+            let mut tiles: Vec<(u16, usize)> = self
+                .configs
+                .iter()
+                .map(|c| (c.addr.chip, c.addr.core as usize / crate::spec::CORES_PER_TILE))
+                .collect();
+            tiles.sort_unstable();
+            tiles.dedup();
+            let mut chips: Vec<u16> = tiles.iter().map(|t| t.0).collect();
+            chips.dedup();
+            Timing {
+                table,
+                tiles: tiles.len() as u64,
+                chips: chips.len() as u64,
+                last: StepTiming::default(),
+                total: StepTiming::default(),
+                steps: 0,
+            }
+        });
+    }
+
+    /// The last step's modelled time and energy, when timing is on.
+    pub fn step_timing(&self) -> Option<&StepTiming> {
+        self.timing.as_ref().map(|t| &t.last)
+    }
+
+    /// Totals since timing was turned on, and the number of steps.
+    pub fn timing_totals(&self) -> Option<(&StepTiming, u64)> {
+        self.timing.as_ref().map(|t| (&t.total, t.steps))
+    }
+
+    /// Each core's modelled spiking phase in the last step, when timing is on.
+    pub fn core_timings(&self) -> Vec<CoreTiming> {
+        let Some(t) = &self.timing else { return Vec::new() };
+        self.configs.iter().zip(&self.states).map(|(c, s)| t.table.core(c.addr, &s.counts)).collect()
     }
 
     /// Runs `steps` timesteps.

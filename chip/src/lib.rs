@@ -36,6 +36,7 @@ pub mod networks;
 pub mod probe;
 pub mod snip;
 pub mod spec;
+pub mod timing;
 pub mod tree;
 pub mod types;
 pub mod workers;

@@ -14,6 +14,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use chip::bench::{measure, BenchResult};
 use chip::networks;
 use chip::probe::{resolve, ProbeFormat, ProbeWriter};
+use chip::timing::{self, CoreTiming, CostTable, StepTiming};
 use chip::{Chip, Image, SnipRegistry};
 
 #[derive(Parser)]
@@ -45,6 +46,16 @@ enum Command {
         /// Threads for the spiking phase (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Print what the run would cost on the real chip: time and energy
+        /// per phase (docs/timing-model.md). Probes then need --out.
+        #[arg(long)]
+        timing: bool,
+        /// With --timing: JSON instead of a table.
+        #[arg(long, requires = "timing")]
+        json: bool,
+        /// With --timing: the per-operation figures to use.
+        #[arg(long, value_enum, default_value_t = Costs::Davies2018, requires = "timing")]
+        costs: Costs,
     },
     /// Write one of the shipped example networks as an image file.
     Example {
@@ -69,7 +80,27 @@ enum Command {
         /// Threads for the chip128 workload (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Also time each workload with the cost model on.
+        #[arg(long)]
+        timing: bool,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Costs {
+    /// Davies et al. 2018, Table 2 (pre-silicon).
+    Davies2018,
+    /// SANA-FE's values calibrated on Loihi silicon.
+    SanaFe,
+}
+
+impl Costs {
+    fn table(self) -> &'static CostTable {
+        match self {
+            Costs::Davies2018 => &timing::DAVIES_2018,
+            Costs::SanaFe => &timing::SANA_FE,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -106,8 +137,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { image, steps, probes, out, format, threads } => {
-            run_image(image, steps, probes, out, format, threads)
+        Command::Run { image, steps, probes, out, format, threads, timing, json, costs } => {
+            let timing = timing.then_some((costs.table(), json));
+            run_image(RunArgs { path: image, steps, probes, out, format, threads, timing })
         }
         Command::Example { name, out } => {
             let img = match name {
@@ -118,42 +150,77 @@ fn run(cli: Cli) -> Result<()> {
             img.save(&out)?;
             Ok(())
         }
-        Command::Bench { json, seconds, workload, threads } => bench(json, seconds, workload, threads),
+        Command::Bench { json, seconds, workload, threads, timing } => bench(json, seconds, workload, threads, timing),
     }
 }
 
-fn run_image(
+struct RunArgs {
     path: PathBuf,
     steps: u32,
     probes: Vec<String>,
     out: Option<PathBuf>,
     format: Option<ProbeFormat>,
     threads: Option<usize>,
-) -> Result<()> {
-    let image = Image::load(&path)?;
-    let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| path.display().to_string())?;
-    if let Some(t) = threads {
+    /// The cost table, and whether to print JSON.
+    timing: Option<(&'static CostTable, bool)>,
+}
+
+fn run_image(a: RunArgs) -> Result<()> {
+    let image = Image::load(&a.path)?;
+    let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
+    if let Some(t) = a.threads {
         chip.set_threads(t);
     }
-    let targets = if probes.is_empty() { vec!["all".to_string()] } else { probes };
+    if a.timing.is_some() && a.out.is_none() && !a.probes.is_empty() {
+        bail!("with --timing the timing report goes to standard output; write probes with --out FILE");
+    }
+    let want_probes = a.timing.is_none() || a.out.is_some();
+    let targets = if a.probes.is_empty() { vec!["all".to_string()] } else { a.probes };
     let mut list = Vec::new();
     for t in &targets {
         list.extend(resolve(&image, t).map_err(anyhow::Error::msg)?);
     }
-    let format = format.unwrap_or(match out.as_ref().and_then(|p| p.extension()) {
+    let format = a.format.unwrap_or(match a.out.as_ref().and_then(|p| p.extension()) {
         Some(ext) if ext == "jsonl" || ext == "json" => ProbeFormat::Jsonl,
         _ => ProbeFormat::Csv,
     });
-    let sink: Box<dyn Write> = match &out {
-        Some(p) => Box::new(BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?)),
-        None => Box::new(BufWriter::new(io::stdout().lock())),
+    let mut writer = if want_probes {
+        let sink: Box<dyn Write> = match &a.out {
+            Some(p) => {
+                Box::new(BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?))
+            }
+            None => Box::new(BufWriter::new(io::stdout().lock())),
+        };
+        Some(ProbeWriter::new(sink, format, list)?)
+    } else {
+        None
     };
-    let mut writer = ProbeWriter::new(sink, format, list)?;
-    for _ in 0..steps {
+    chip.set_timing(a.timing.map(|t| t.0));
+    let mut per_core: Vec<CoreTiming> = Vec::new();
+    for _ in 0..a.steps {
         chip.step()?;
-        writer.record(&chip)?;
+        if let Some(w) = &mut writer {
+            w.record(&chip)?;
+        }
+        if a.timing.is_some() {
+            let now = chip.core_timings();
+            if per_core.is_empty() {
+                per_core = now;
+            } else {
+                for (acc, c) in per_core.iter_mut().zip(now) {
+                    acc.synaptic_ps += c.synaptic_ps;
+                    acc.update_ps += c.update_ps;
+                    acc.routing_ps += c.routing_ps;
+                    acc.synaptic_fj += c.synaptic_fj;
+                    acc.update_fj += c.update_fj;
+                    acc.routing_fj += c.routing_fj;
+                }
+            }
+        }
     }
-    writer.finish()?;
+    if let Some(w) = writer {
+        w.finish()?;
+    }
     let ov = chip.overflow();
     if ov != Default::default() {
         eprintln!(
@@ -161,21 +228,71 @@ fn run_image(
             ov.q_wraps, ov.u_wraps, ov.u2_wraps, ov.v_clips_high, ov.v_clips_low
         );
     }
+    if let (Some((table, json)), Some((total, steps))) = (a.timing, chip.timing_totals()) {
+        print_timing(table, total, steps, &per_core, json)?;
+    }
     Ok(())
 }
 
-fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize>) -> Result<()> {
+fn print_timing(table: &CostTable, total: &StepTiming, steps: u64, per_core: &[CoreTiming], json: bool) -> Result<()> {
+    let mut out = io::stdout().lock();
+    if json {
+        let v = serde_json::json!({
+            "cost_table": table.name,
+            "cycle": "1 ps of modelled chip time",
+            "steps": steps,
+            "total": total,
+            "mean_latency_ns": total.latency_ps as f64 / 1000.0 / steps.max(1) as f64,
+            "mean_energy_nj": total.total_fj as f64 / 1e6 / steps.max(1) as f64,
+            "per_core": per_core,
+        });
+        writeln!(out, "{v}")?;
+        return Ok(());
+    }
+    let n = steps.max(1) as f64;
+    let ns = |ps: u64| ps as f64 / 1000.0 / n;
+    let nj = |fj: u64| fj as f64 / 1e6;
+    writeln!(out, "timing model {} over {steps} steps (1 cycle = 1 ps of chip time)", table.name)?;
+    writeln!(out, "{:<22} {:>14} {:>16}", "phase", "ns / step", "energy (nJ)")?;
+    let spiking_fj = total.synaptic_fj + total.update_fj + total.routing_fj;
+    let rows: [(&str, Option<u64>, u64); 9] = [
+        ("spiking", Some(total.spiking_ps), spiking_fj),
+        ("  synaptic ops", None, total.synaptic_fj),
+        ("  compartment updates", None, total.update_fj),
+        ("  spike routing", None, total.routing_fj),
+        ("learning", Some(total.learning_ps), 0),
+        ("management (SNIPs)", Some(total.management_ps), total.management_fj),
+        ("barrier", Some(total.barrier_ps), 0),
+        ("static", None, total.static_fj),
+        ("step", Some(total.latency_ps), total.total_fj),
+    ];
+    for (name, ps, fj) in rows {
+        let t = ps.map_or(String::new(), |p| format!("{:.1}", ns(p)));
+        writeln!(out, "{name:<22} {t:>14} {:>16.3}", nj(fj))?;
+    }
+    let rate = 1e12 * n / total.latency_ps.max(1) as f64;
+    writeln!(out, "the chip would run {rate:.0} steps/s and spend {:.3} nJ per step", nj(total.total_fj) / n)?;
+    if let Some(slow) = per_core.iter().max_by_key(|c| c.total_ps()) {
+        writeln!(out, "slowest core: {} ({:.1} ns per step in the spiking phase)", slow.core, ns(slow.total_ps()))?;
+    }
+    Ok(())
+}
+
+fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize>, timing: bool) -> Result<()> {
     if !(seconds > 0.0 && seconds.is_finite()) {
         bail!("--seconds must be a positive number, not {seconds}");
     }
     let time = Duration::from_secs_f64(seconds);
     let all_threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let mut results: Vec<BenchResult> = Vec::new();
-    if only.is_none_or(|w| w == Workload::Jaco60) {
-        results.push(measure(&networks::jaco60(), 1, time));
-    }
-    if only.is_none_or(|w| w == Workload::Chip128) {
-        results.push(measure(&networks::chip128(), all_threads, time));
+    let costs = [None].into_iter().chain(timing.then_some(Some(&timing::DAVIES_2018)));
+    for cost in costs {
+        if only.is_none_or(|w| w == Workload::Jaco60) {
+            results.push(measure(&networks::jaco60(), 1, time, cost));
+        }
+        if only.is_none_or(|w| w == Workload::Chip128) {
+            results.push(measure(&networks::chip128(), all_threads, time, cost));
+        }
     }
     let mut out = io::stdout().lock();
     if json {
@@ -185,13 +302,13 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
     } else {
         writeln!(
             out,
-            "{:<10} {:>12} {:>8} {:>14} {:>18} {:>8} {:>10}",
+            "{:<17} {:>12} {:>8} {:>14} {:>18} {:>8} {:>10}",
             "workload", "compartments", "threads", "steps/s", "cx updates/s", "spiking", "syn ops"
         )?;
         for r in &results {
             writeln!(
                 out,
-                "{:<10} {:>12} {:>8} {:>14.0} {:>18.0} {:>7.2}% {:>10.0}",
+                "{:<17} {:>12} {:>8} {:>14.0} {:>18.0} {:>7.2}% {:>10.0}",
                 r.workload,
                 r.compartments,
                 r.threads,
