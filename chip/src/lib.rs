@@ -28,6 +28,7 @@
 
 pub mod arith;
 pub mod bench;
+pub mod cli;
 pub mod core;
 pub mod emulator;
 pub mod image;

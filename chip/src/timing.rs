@@ -142,6 +142,16 @@ impl CoreTiming {
     pub fn total_fj(&self) -> u64 {
         self.synaptic_fj + self.update_fj + self.routing_fj
     }
+
+    /// Adds another step's figures for the same core.
+    pub fn accumulate(&mut self, o: &CoreTiming) {
+        self.synaptic_ps += o.synaptic_ps;
+        self.update_ps += o.update_ps;
+        self.routing_ps += o.routing_ps;
+        self.synaptic_fj += o.synaptic_fj;
+        self.update_fj += o.update_fj;
+        self.routing_fj += o.routing_fj;
+    }
 }
 
 /// One step's modelled time and energy.

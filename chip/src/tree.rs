@@ -28,7 +28,10 @@ use crate::spec;
 use crate::types::CxAddr;
 
 /// How a compartment combines popped child values with its input (§2).
+/// Netlists spell the variants in lower case (`join = "add"`); images
+/// encode them by index, so the names do not affect the image format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum JoinOp {
     /// Ignore the operands.
     Skip,

@@ -80,7 +80,7 @@ struct PopulationSpec {
     // Trees.
     parent: Option<Spanned<String>>,
     push: Option<Push>,
-    join: Option<Join>,
+    join: Option<JoinOp>,
     spiking: Option<bool>,
     saturate: Option<bool>,
 }
@@ -101,19 +101,6 @@ pub enum DecayConvention {
 enum Push {
     V,
     U,
-}
-
-#[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-enum Join {
-    Skip,
-    Add,
-    Pass,
-    Block,
-    Or,
-    And,
-    Min,
-    Max,
 }
 
 #[derive(Deserialize)]
@@ -504,16 +491,7 @@ impl Resolver<'_> {
             if ps.push.is_some() && ps.parent.is_none() {
                 return Err(NetlistError::new(&loc, element, "push is set but the population has no parent"));
             }
-            let join = match ps.join.unwrap_or(Join::Add) {
-                Join::Skip => JoinOp::Skip,
-                Join::Add => JoinOp::Add,
-                Join::Pass => JoinOp::Pass,
-                Join::Block => JoinOp::Block,
-                Join::Or => JoinOp::Or,
-                Join::And => JoinOp::And,
-                Join::Min => JoinOp::Min,
-                Join::Max => JoinOp::Max,
-            };
+            let join = ps.join.unwrap_or(JoinOp::Add);
             let push = match ps.push.unwrap_or(Push::V) {
                 Push::V => StackOut::Push,
                 Push::U => StackOut::PushU,

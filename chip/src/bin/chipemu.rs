@@ -122,17 +122,7 @@ enum Workload {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        // `chipemu … | head` closing the pipe early is not an error.
-        Err(e) if e.downcast_ref::<io::Error>().is_some_and(|e| e.kind() == io::ErrorKind::BrokenPipe) => {
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("chipemu: error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    chip::cli::exit_code("chipemu", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -207,13 +197,8 @@ fn run_image(a: RunArgs) -> Result<()> {
             if per_core.is_empty() {
                 per_core = now;
             } else {
-                for (acc, c) in per_core.iter_mut().zip(now) {
-                    acc.synaptic_ps += c.synaptic_ps;
-                    acc.update_ps += c.update_ps;
-                    acc.routing_ps += c.routing_ps;
-                    acc.synaptic_fj += c.synaptic_fj;
-                    acc.update_fj += c.update_fj;
-                    acc.routing_fj += c.routing_fj;
+                for (acc, c) in per_core.iter_mut().zip(&now) {
+                    acc.accumulate(c);
                 }
             }
         }

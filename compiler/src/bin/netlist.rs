@@ -47,16 +47,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.downcast_ref::<io::Error>().is_some_and(|e| e.kind() == io::ErrorKind::BrokenPipe) => {
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("netlist: error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    chip::cli::exit_code("netlist", run(Cli::parse()))
 }
 
 fn print_deviations(r: &Report) {
