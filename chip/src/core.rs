@@ -8,7 +8,10 @@ use crate::arith::{bias_value, decay_trunc0_24, weight_eff, wrap_signed};
 use crate::image::CoreImage;
 use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT, WEIGHT_SHIFT};
 use crate::tree::{join, JoinOp, StackEntry, StackIn, StackOut, ThresholdBehavior};
+use crate::spec::MAX_COMPARTMENTS;
 use crate::types::CoreAddr;
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// A spike on its way to an input axon of some core.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,7 +60,7 @@ impl SynapseEntry {
 }
 
 /// Tree fields of one compartment, unpacked from its profile.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct TreeCfg {
     join: JoinOp,
     pops: u8,
@@ -74,8 +77,8 @@ fn ring_len(img: &CoreImage) -> usize {
 }
 
 /// The dynamics one (compartment profile, threshold profile) pair gives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Dynamics {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Dynamics {
     /// Current multiplier out of 4096: 4096 − (decayU + 1).
     r_u: i32,
     /// Voltage multiplier out of 4096: 4096 − decayV.
@@ -101,12 +104,9 @@ impl SpikeSink<'_> {
         self.fired.push(cx as u16);
         let range = cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize;
         // Fan-outs are short: a plain loop beats a memcpy call.
-        for (&m, h) in cfg.out_dest[range.clone()].iter().zip(&cfg.out_hops[range]) {
+        for (&m, &h) in cfg.out_dest[range.clone()].iter().zip(&cfg.out_hops[range]) {
             self.outbox.push(m);
-            self.hops.east_west += h.east_west;
-            self.hops.north_south += h.north_south;
-            self.hops.chip_east_west += h.chip_east_west;
-            self.hops.chip_north_south += h.chip_north_south;
+            self.hops.add_packed(h);
         }
     }
 }
@@ -243,12 +243,30 @@ fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> 
 
 /// Per-compartment copies of [`Dynamics`] fields (struct of arrays).
 #[derive(Debug, Clone, Default)]
-struct PlainDynamics {
+pub struct PlainDynamics {
     r_u: Vec<i32>,
     r_v: Vec<i32>,
     vth: Vec<i32>,
     refract: Vec<i32>,
 }
+
+/// A run of compartments `start..end`, in a tree or not. Its kernel reads
+/// the dynamics spelled out per compartment (no gathers, so it vectorizes)
+/// from `src[offset..]`: a run whose compartments all share one dynamics
+/// reads a buffer shared by every core that uses it, which keeps a large
+/// chip's working set in cache; a mixed run reads the core's own copy.
+#[derive(Debug, Clone)]
+struct Run {
+    start: usize,
+    end: usize,
+    in_tree: bool,
+    src: Arc<PlainDynamics>,
+    offset: usize,
+}
+
+/// Shared per-compartment dynamics buffers, one per distinct [`Dynamics`],
+/// built once per chip while its cores load.
+pub type SharedDynamics = HashMap<Dynamics, Arc<PlainDynamics>>;
 
 /// A core's configuration, frozen at load time.
 #[derive(Debug, Clone)]
@@ -262,12 +280,9 @@ pub struct CoreConfig {
     kind: Vec<u8>,
     /// Distinct (compartment profile, threshold profile) pairs in use.
     dynamics: Vec<Dynamics>,
-    /// The dynamics spelled out per compartment, so the plain update loop
-    /// has no gathers and vectorizes.
-    plain: PlainDynamics,
-    /// Maximal index ranges of compartments outside trees (`false`) and in
-    /// trees (`true`), in index order.
-    runs: Vec<(usize, usize, bool)>,
+    /// Maximal runs of compartments outside trees and in trees, in index
+    /// order, each with the per-compartment dynamics its kernel reads.
+    runs: Vec<Run>,
     vmin: i32,
     vmax: i32,
     ring_mask: usize,
@@ -275,8 +290,9 @@ pub struct CoreConfig {
     synapses: Vec<SynapseEntry>,
     out_start: Vec<u32>,
     out_dest: Vec<SpikeMsg>,
-    /// Hops of each output axon, parallel to `out_dest`.
-    out_hops: Vec<crate::mesh::Hops>,
+    /// Hops of each output axon, parallel to `out_dest`, packed in one word
+    /// (`mesh::Hops::pack`) to keep the table small.
+    out_hops: Vec<u32>,
 }
 
 /// Counts of what one core did in one timestep (input to the timing model).
@@ -366,14 +382,13 @@ pub struct CoreState {
 impl CoreConfig {
     /// Expands a validated core image. `core_index` maps a core address to
     /// its index in the chip's list (every output axon's target exists).
-    pub fn new(img: &CoreImage, core_index: impl Fn(CoreAddr) -> u32) -> Self {
+    pub fn new(img: &CoreImage, core_index: impl Fn(CoreAddr) -> u32, shared: &mut SharedDynamics) -> Self {
         let n_cx = img.compartments.len();
         let mut cfg = CoreConfig {
             addr: img.addr,
             n_cx,
             kind: Vec::with_capacity(n_cx),
             dynamics: Vec::new(),
-            plain: PlainDynamics::default(),
             runs: Vec::new(),
             vmin: img.neg_vm_limit.vmin(),
             vmax: img.pos_vm_limit.vmax(),
@@ -384,6 +399,7 @@ impl CoreConfig {
             out_dest: Vec::with_capacity(img.output_axons.len()),
             out_hops: Vec::with_capacity(img.output_axons.len()),
         };
+        let mut spans: Vec<(usize, usize, bool)> = Vec::new();
         for cx in &img.compartments {
             let p = &img.cx_profiles[cx.cx_profile as usize];
             let t =
@@ -393,9 +409,9 @@ impl CoreConfig {
                 || t.push != StackOut::Skip
                 || t.threshold != ThresholdBehavior::SpikeAndReset;
             let i = cfg.kind.len();
-            match cfg.runs.last_mut() {
-                Some(run) if run.2 == in_tree => run.1 = i + 1,
-                _ => cfg.runs.push((i, i + 1, in_tree)),
+            match spans.last_mut() {
+                Some(span) if span.2 == in_tree => span.1 = i + 1,
+                _ => spans.push((i, i + 1, in_tree)),
             }
             let d = Dynamics {
                 r_u: (DECAY_ONE - (p.decay_u.get() as i64 + DECAY_U_OFFSET)) as i32,
@@ -413,14 +429,28 @@ impl CoreConfig {
             };
             cfg.kind.push(k as u8); // ≤ 32 × 8 = 256 pairs
         }
-        {
-            for &k in &cfg.kind {
-                let d = &cfg.dynamics[k as usize];
-                cfg.plain.r_u.push(d.r_u);
-                cfg.plain.r_v.push(d.r_v);
-                cfg.plain.vth.push(d.vth);
-                cfg.plain.refract.push(d.refract as i32);
+        let spell = |ds: &mut dyn Iterator<Item = Dynamics>| {
+            let mut p = PlainDynamics::default();
+            for d in ds {
+                p.r_u.push(d.r_u);
+                p.r_v.push(d.r_v);
+                p.vth.push(d.vth);
+                p.refract.push(d.refract as i32);
             }
+            Arc::new(p)
+        };
+        let own = spell(&mut cfg.kind.iter().map(|&k| cfg.dynamics[k as usize]));
+        for (start, end, in_tree) in spans {
+            let first = cfg.kind[start];
+            let uniform = !in_tree && cfg.kind[start..end].iter().all(|&k| k == first);
+            let run = if uniform {
+                let d = cfg.dynamics[first as usize];
+                let src = shared.entry(d).or_insert_with(|| spell(&mut std::iter::repeat_n(d, MAX_COMPARTMENTS)));
+                Run { start, end, in_tree, src: Arc::clone(src), offset: 0 }
+            } else {
+                Run { start, end, in_tree, src: Arc::clone(&own), offset: start }
+            };
+            cfg.runs.push(run);
         }
         for axon in &img.input_axons {
             cfg.axon_start.push(cfg.synapses.len() as u32);
@@ -443,11 +473,11 @@ impl CoreConfig {
         }
         let mut fill = cfg.out_start.clone();
         cfg.out_dest.resize(img.output_axons.len(), SpikeMsg { core: 0, axon: 0 });
-        cfg.out_hops.resize(img.output_axons.len(), crate::mesh::Hops::default());
+        cfg.out_hops.resize(img.output_axons.len(), 0);
         for out in &img.output_axons {
             let slot = &mut fill[out.source as usize];
             cfg.out_dest[*slot as usize] = SpikeMsg { core: core_index(out.target.core), axon: out.target.axon };
-            cfg.out_hops[*slot as usize] = crate::mesh::hops(img.addr, out.target.core);
+            cfg.out_hops[*slot as usize] = crate::mesh::hops(img.addr, out.target.core).pack();
             *slot += 1;
         }
         cfg
@@ -549,7 +579,6 @@ impl CoreState {
         let n = cfg.n_cx;
         let row = (t as usize & cfg.ring_mask) * n;
         self.spiked.resize(n, 0);
-        let p = &cfg.plain;
         let q = &mut self.q[row..row + n];
         let mut sink = SpikeSink {
             count: &mut self.spike_count[..n],
@@ -559,7 +588,9 @@ impl CoreState {
         };
         let mut stack = Stack { entries: [StackEntry::default(); STACK_DEPTH], len: 0 };
         let mut wraps = [0u32; 6];
-        for &(a, b, in_tree) in &cfg.runs {
+        for run in &cfg.runs {
+            let (a, b, in_tree) = (run.start, run.end, run.in_tree);
+            let (p, o) = (&run.src, run.offset);
             let lanes = Lanes {
                 q: &mut q[a..b],
                 u: &mut self.u[a..b],
@@ -567,10 +598,10 @@ impl CoreState {
                 refractory: &mut self.refractory[a..b],
                 spiked: &mut self.spiked[a..b],
                 bias: &self.bias[a..b],
-                r_u: &p.r_u[a..b],
-                r_v: &p.r_v[a..b],
-                vth: &p.vth[a..b],
-                refract: &p.refract[a..b],
+                r_u: &p.r_u[o..o + b - a],
+                r_v: &p.r_v[o..o + b - a],
+                vth: &p.vth[o..o + b - a],
+                refract: &p.refract[o..o + b - a],
             };
             let w = if in_tree {
                 tree_run(lanes, &cfg.kind[a..b], cfg, &mut stack)

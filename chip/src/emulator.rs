@@ -84,7 +84,8 @@ impl Chip {
             core_table[c.addr.chip as usize * CORES_PER_CHIP + c.addr.core as usize] = i as u32;
         }
         let lookup = |a: CoreAddr| core_table[a.chip as usize * CORES_PER_CHIP + a.core as usize];
-        let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup)).collect());
+        let mut shared = crate::core::SharedDynamics::new();
+        let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup, &mut shared)).collect());
         let states = image.cores.iter().map(CoreState::new).collect();
         let channels = Channels::new(&image.channels);
         let mut snips = Vec::new();

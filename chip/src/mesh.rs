@@ -25,6 +25,24 @@ pub struct Hops {
     pub chip_north_south: u32,
 }
 
+impl Hops {
+    /// One byte per field: a chip is 8 × 4 tiles, and chip hops above 255
+    /// (a board wider than any built) saturate.
+    pub fn pack(self) -> u32 {
+        let b = |x: u32| x.min(255);
+        b(self.east_west) | b(self.north_south) << 8 | b(self.chip_east_west) << 16 | b(self.chip_north_south) << 24
+    }
+
+    /// Adds a packed [`Hops::pack`] word.
+    #[inline(always)]
+    pub fn add_packed(&mut self, w: u32) {
+        self.east_west += w & 0xff;
+        self.north_south += (w >> 8) & 0xff;
+        self.chip_east_west += (w >> 16) & 0xff;
+        self.chip_north_south += w >> 24;
+    }
+}
+
 /// Tile coordinates (x, y) of a core within its chip.
 pub fn tile_xy(core: u8) -> (u32, u32) {
     let tile = core as usize / CORES_PER_TILE;

@@ -311,10 +311,16 @@ mod tests {
             }
         }
 
-        /// Decays round-trip within half a register step (1/8192).
+        /// Decays round-trip within half a register step (1/8192) over the
+        /// multipliers the chip has: v from 1/4096 (decay_v ≤ 4095) to 1, u
+        /// from 0 to 4095/4096 (the chip adds 1 to decay_u).
         #[test]
         fn decay_round_trip(d in 0.0f64..1.0) {
-            prop_assert!((v_multiplier(decay_v_register(d)) - d).abs() <= 0.5 / 4096.0 + 1e-12);
+            if d >= 1.0 / 4096.0 {
+                prop_assert!((v_multiplier(decay_v_register(d)) - d).abs() <= 0.5 / 4096.0 + 1e-12);
+            } else {
+                prop_assert_eq!(decay_v_register(d), 4095, "the strongest voltage decay the chip has");
+            }
             if d <= 4095.0 / 4096.0 {
                 prop_assert!((u_multiplier(decay_u_register(d)) - d).abs() <= 0.5 / 4096.0 + 1e-12);
             }
