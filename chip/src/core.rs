@@ -6,9 +6,9 @@
 
 use crate::arith::{bias_value, decay_trunc0_24, weight_eff, wrap_signed};
 use crate::image::CoreImage;
+use crate::spec::MAX_COMPARTMENTS;
 use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT, WEIGHT_SHIFT};
 use crate::tree::{join, JoinOp, StackEntry, StackIn, StackOut, ThresholdBehavior};
-use crate::spec::MAX_COMPARTMENTS;
 use crate::types::CoreAddr;
 use std::collections::HashMap;
 use std::sync::Arc;
