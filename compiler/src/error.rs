@@ -18,7 +18,11 @@ pub struct Loc {
 impl Loc {
     /// The location of byte `offset` in `text`.
     pub fn at(file: &Path, text: &str, offset: usize) -> Self {
-        let before = &text[..offset.min(text.len())];
+        let mut end = offset.min(text.len());
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        let before = &text[..end];
         let line = before.matches('\n').count() + 1;
         let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
         Loc { file: file.to_path_buf(), line, column }

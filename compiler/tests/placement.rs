@@ -68,3 +68,26 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Any text, including a shipped netlist with bytes cut, swapped or
+    /// replaced, loads or fails with a located error: never a panic.
+    #[test]
+    fn no_input_panics(cut in 0usize..4000, at in 0usize..4000, byte in any::<u8>(), junk in ".{0,40}") {
+        let path = compiler::shipped_netlists_dir().join("one_joint.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut bytes = text.into_bytes();
+        if !bytes.is_empty() {
+            let i = at % bytes.len();
+            bytes[i] = byte;
+            bytes.truncate(cut.max(1).min(bytes.len()));
+        }
+        let mut mutated = String::from_utf8_lossy(&bytes).into_owned();
+        mutated.push_str(&junk);
+        if let Ok(net) = compiler::netlist::parse_str(&path, &mutated) {
+            let _ = compiler::compile(&net);
+        }
+    }
+}

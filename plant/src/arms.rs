@@ -8,6 +8,9 @@ use crate::model::{Arm, Body, Integrator, LimitModel};
 /// Gravity in every model, m/s².
 pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
+/// Model steps per Reacher environment step (every gym version: 2 × 0.01 s).
+pub const REACHER_FRAME_SKIP: usize = 2;
+
 /// Reacher's link lengths to the fingertip, m (spec §1 kinematics).
 pub const REACHER_L1: f64 = 0.10;
 /// Second link length to the fingertip, m.

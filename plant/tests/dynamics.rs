@@ -334,3 +334,26 @@ fn replay_steps_the_plant_open_loop() {
     let q2 = end.last().unwrap().q[1];
     assert!(q2 > 2.9 && q2 < 3.2, "elbow at {q2}");
 }
+
+#[test]
+fn osc_velocity_limit_caps_the_approach_speed() {
+    // With vmax = 0.05 m/s the task force is capped at kv · vmax, so the end
+    // effector cruises near 5 cm/s instead of the unlimited peak.
+    let arm = arms::jaco2();
+    let peak = |vmax: Option<[f64; 2]>| {
+        let mut s = State::at_rest(SVector::from(JACO_START));
+        let target = arm.ee_pos(&s.q) + Vector3::new(0.15, -0.15, 0.10);
+        let mut osc = Osc::new(OscConfig { ki: 0.0, vmax, ..OscConfig::paper() });
+        let mut best: f64 = 0.0;
+        for _ in 0..2000 {
+            let u = osc.generate(&arm, &s.q, &s.qd, &target, None, None);
+            arm.step(&mut s, &u);
+            let v = arm.ee_jacobian(&s.q).fixed_rows::<3>(0) * s.qd;
+            best = best.max(v.norm());
+        }
+        best
+    };
+    let limited = peak(Some([0.05, 1.0]));
+    assert!(limited < 0.06, "peak speed {limited} m/s");
+    assert!(peak(None) > 1.5 * limited);
+}
