@@ -1,6 +1,8 @@
 //! chipemu's host: what closes the loop between the emulated chip and the
-//! arms. This first part holds the run metrics of shared/spec/plant.md §5;
-//! the link, the controllers and `host run` follow (issue 5).
+//! arms: the encoding of joint state into PPC biases and of E/F spikes into
+//! joint motion, the controllers, the run loop and its metrics.
 #![deny(missing_docs)]
 
+pub mod encode;
 pub mod metrics;
+pub mod run;

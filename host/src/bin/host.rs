@@ -1,0 +1,100 @@
+//! `host`: close the control loop between a simulated arm and the emulated
+//! chip, and write what happened.
+//!
+//! Exit codes: 0 ok, 2 bad input or a failed run.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+
+use host::run::{embedded_jaco, metrics, run_jaco, write_outputs, ControllerKind};
+
+#[derive(Parser)]
+#[command(name = "host", version, about = "Drive a simulated arm with a controller on the emulated chip")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the closed loop and write trajectory.csv, spikes.csv and metrics.json.
+    Run {
+        /// The arm.
+        #[arg(long, value_enum, default_value_t = ArmName::Jaco)]
+        arm: ArmName,
+        /// The controller.
+        #[arg(long, value_enum, default_value_t = Controller::SnnChip)]
+        controller: Controller,
+        /// Joint targets in rad, comma-separated (default: the start pose with
+        /// joint 1 moved by +0.5 rad, the paper's Table I movement).
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        targets: Option<Vec<f64>>,
+        /// Simulated seconds.
+        #[arg(long, default_value_t = 3.0)]
+        duration: f64,
+        /// Output directory.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ArmName {
+    /// abr_control's 6-joint Jaco2.
+    Jaco,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Controller {
+    /// The compiled spiking controller on the emulated chip (embedded link).
+    SnnChip,
+    /// The operational space controller baseline.
+    Pid,
+}
+
+fn main() -> ExitCode {
+    chip::cli::exit_code("host", run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let Command::Run { arm: ArmName::Jaco, controller, targets, duration, out } = cli.command;
+    if !(duration > 0.0 && duration.is_finite()) {
+        bail!("--duration must be a positive number of seconds, not {duration}");
+    }
+    let start = plant::arms::JACO_START;
+    let target: [f64; 6] = match targets {
+        None => {
+            let mut t = start;
+            t[0] += 0.5;
+            t
+        }
+        Some(v) => v
+            .try_into()
+            .map_err(|v: Vec<f64>| anyhow::anyhow!("--targets needs 6 joint angles for Jaco, got {}", v.len()))?,
+    };
+    let rec = match controller {
+        Controller::Pid => run_jaco(ControllerKind::Pid, start, target, duration, None, None)?,
+        Controller::SnnChip => {
+            let (image, settings, mut link) = embedded_jaco()?;
+            run_jaco(ControllerKind::SnnChip, start, target, duration, Some(&mut link), Some((&image, settings)))?
+        }
+    };
+    let m = metrics(&rec, plant::arms::jaco2().timestep);
+    write_outputs(&out, &rec, &m).with_context(|| format!("writing {}", out.display()))?;
+    let worst = m.final_error_rad.iter().map(|e| e.abs()).fold(0.0, f64::max);
+    eprintln!(
+        "host: {} s of Jaco2 under {}: largest final joint error {:.4} rad, peak end-effector jerk {:.2} m/s³; wrote {}",
+        duration,
+        match controller {
+            Controller::Pid => "pid",
+            Controller::SnnChip => "snn-chip",
+        },
+        worst,
+        m.end_effector.peak_jerk,
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! Between the arm and the network: θ, θ_d and dθ/dt become PPC biases
+//! (the paper's current converters, computed on the host), and E/F spikes
+//! become joint-angle increments.
+
+use chip::link::frame::BiasEntry;
+use chip::types::CxAddr;
+use chip::Image;
+
+/// Where one joint's controller lives in an image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JointPorts {
+    /// ePPC⁺ (θ > θ_d), drives F.
+    pub eppc_pos: CxAddr,
+    /// ePPC⁻ (θ < θ_d), drives E.
+    pub eppc_neg: CxAddr,
+    /// dPPC⁺ (θ increasing), brakes through F.
+    pub dppc_pos: CxAddr,
+    /// dPPC⁻ (θ decreasing), brakes through E.
+    pub dppc_neg: CxAddr,
+    /// Index of E among the image's spike probes.
+    pub e: usize,
+    /// Index of F among the image's spike probes.
+    pub f: usize,
+}
+
+/// The ports of the joint controller named `prefix` (`"j1."`, `""` …).
+pub fn joint_ports(image: &Image, prefix: &str) -> Result<JointPorts, String> {
+    let port = |name: &str| {
+        image
+            .bias_ports
+            .iter()
+            .find(|s| s.name == format!("{prefix}{name}"))
+            .map(|s| s.cx)
+            .ok_or_else(|| format!("image '{}' has no bias port '{prefix}{name}'", image.name))
+    };
+    let probe = |name: &str| {
+        image
+            .spike_probes
+            .iter()
+            .position(|s| s.name == format!("{prefix}{name}"))
+            .ok_or_else(|| format!("image '{}' has no spike probe '{prefix}{name}'", image.name))
+    };
+    Ok(JointPorts {
+        eppc_pos: port("eppc_pos")?,
+        eppc_neg: port("eppc_neg")?,
+        dppc_pos: port("dppc_pos")?,
+        dppc_neg: port("dppc_neg")?,
+        e: probe("e")?,
+        f: probe("f")?,
+    })
+}
+
+/// How errors and velocities become biases, in the network's voltage units
+/// per step (a PPC then fires at roughly bias / threshold spikes per step).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Encoding {
+    /// Bias per radian of error.
+    pub error_gain: f64,
+    /// Bias per rad/s of joint velocity.
+    pub velocity_gain: f64,
+    /// Largest bias (the PPC's saturation).
+    pub max_bias: f64,
+    /// Integer units per voltage unit (the compiled image's scale).
+    pub scale: f64,
+}
+
+impl Encoding {
+    fn entry(&self, cx: CxAddr, bias: f64) -> BiasEntry {
+        let b = bias.clamp(0.0, self.max_bias) * self.scale;
+        let (mant, exp) =
+            compiler::discretize::bias_mant_exp(b).unwrap_or((chip::spec::BIAS_MANT_MAX, chip::spec::BIAS_EXP_MAX));
+        BiasEntry { cx: cx.to_word(), mant: mant as i32, exp: exp as u32 }
+    }
+
+    /// The four bias writes of one joint: ePPC± from the error, dPPC± from
+    /// the velocity; the pair of each is mutually exclusive (paper §II-B).
+    pub fn joint(&self, p: &JointPorts, theta: f64, target: f64, velocity: f64) -> [BiasEntry; 4] {
+        let e = theta - target;
+        [
+            self.entry(p.eppc_pos, self.error_gain * e),
+            self.entry(p.eppc_neg, -self.error_gain * e),
+            self.entry(p.dppc_pos, self.velocity_gain * velocity),
+            self.entry(p.dppc_neg, -self.velocity_gain * velocity),
+        ]
+    }
+}
+
+/// A finite-difference estimate of dθ/dt over a fixed window (paper §II-B:
+/// "measure its change over a time window and divide by the window length").
+#[derive(Debug, Clone)]
+pub struct VelocityWindow {
+    history: std::collections::VecDeque<f64>,
+    window_steps: usize,
+    dt: f64,
+}
+
+impl VelocityWindow {
+    /// A window of `window_steps` samples `dt` apart.
+    pub fn new(window_steps: usize, dt: f64) -> Self {
+        VelocityWindow {
+            history: std::collections::VecDeque::with_capacity(window_steps + 1),
+            window_steps: window_steps.max(1),
+            dt,
+        }
+    }
+
+    /// Adds θ and returns the estimate (0 until the window has two samples).
+    pub fn push(&mut self, theta: f64) -> f64 {
+        self.history.push_back(theta);
+        if self.history.len() > self.window_steps + 1 {
+            self.history.pop_front();
+        }
+        let n = self.history.len() - 1;
+        if n == 0 {
+            return 0.0;
+        }
+        (self.history[n] - self.history[0]) / (n as f64 * self.dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_one_ppc_of_each_pair_is_driven() {
+        let p = JointPorts {
+            eppc_pos: CxAddr::new(0, 0, 0),
+            eppc_neg: CxAddr::new(0, 0, 1),
+            dppc_pos: CxAddr::new(0, 0, 2),
+            dppc_neg: CxAddr::new(0, 0, 3),
+            e: 0,
+            f: 1,
+        };
+        let enc = Encoding { error_gain: 1.0, velocity_gain: 0.1, max_bias: 0.5, scale: 1024.0 };
+        let [ep, en, dp, dn] = enc.joint(&p, 1.0, 1.2, -2.0);
+        assert_eq!((ep.mant, en.mant), (0, 205)); // θ < θ_d: only ePPC⁻, 0.2 · 1024
+        assert_eq!((dp.mant, dn.mant), (0, 205)); // decreasing: only dPPC⁻
+        let [_, en, _, _] = enc.joint(&p, 0.0, 3.0, 0.0);
+        assert_eq!(en.mant, 512, "saturates at max_bias");
+    }
+
+    #[test]
+    fn velocity_over_a_window() {
+        let mut w = VelocityWindow::new(10, 0.001);
+        let mut v = 0.0;
+        for k in 0..20 {
+            v = w.push(0.5 * k as f64 * 0.001);
+        }
+        assert!((v - 0.5).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,273 @@
+//! The closed loop: arm → encoding → link → chip → spikes → decoding → arm,
+//! one control step per millisecond of plant time (paper NOTES: one SNN
+//! timestep is 1 ms), and the outputs of a run.
+
+use std::io::Write;
+use std::path::Path;
+
+use chip::link::frame::BiasFrame;
+use chip::link::{EmbeddedLink, Link, LinkError};
+use chip::{Chip, SnipRegistry};
+use nalgebra::{SVector, Vector3};
+use plant::osc::{joint_control, Osc, OscConfig};
+use plant::{arms, State};
+use serde::Serialize;
+
+use crate::encode::{joint_ports, Encoding, JointPorts, VelocityWindow};
+use crate::metrics::{smoothness, step_response, Smoothness, StepResponse};
+
+/// A run could not be done.
+#[derive(Debug, thiserror::Error)]
+pub enum HostError {
+    /// The controller netlist did not compile.
+    #[error(transparent)]
+    Netlist(#[from] compiler::NetlistError),
+    /// The image did not load.
+    #[error(transparent)]
+    Image(#[from] chip::ImageError),
+    /// The link failed.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// The image does not have the ports the controller needs.
+    #[error("{0}")]
+    Ports(String),
+    /// Writing the outputs failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+}
+
+/// Which controller drives the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ControllerKind {
+    /// The compiled spiking controller on the emulated chip, through the link.
+    SnnChip,
+    /// abr_control's operational space controller (the paper's PID baseline).
+    Pid,
+}
+
+/// Settings of the spiking controller's host side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SnnSettings {
+    /// Error and velocity encoding.
+    pub encoding: Encoding,
+    /// Joint-angle change per E (+) or F (−) spike, rad.
+    pub angle_step_rad: f64,
+    /// Window of the dθ/dt estimate, steps.
+    pub velocity_window_steps: usize,
+    /// Joint-space tracking gains of the commanded angles.
+    pub joint_kp: f64,
+    /// Joint-space damping gain.
+    pub joint_kv: f64,
+}
+
+impl SnnSettings {
+    /// The defaults for the shipped netlists at `scale`.
+    pub fn defaults(scale: f64) -> Self {
+        SnnSettings {
+            encoding: Encoding { error_gain: 0.2, velocity_gain: 0.2, max_bias: 0.5, scale },
+            angle_step_rad: 0.002,
+            velocity_window_steps: 10,
+            joint_kp: 2500.0,
+            joint_kv: 100.0,
+        }
+    }
+}
+
+/// One run's record.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trajectory {
+    /// Sample times, s.
+    pub t: Vec<f64>,
+    /// Joint angles, rad.
+    pub q: Vec<Vec<f64>>,
+    /// Joint velocities, rad/s.
+    pub qd: Vec<Vec<f64>>,
+    /// End-effector positions, m.
+    pub ee: Vec<[f64; 3]>,
+    /// Commanded joint angles (the SNN's θ_cmd; the target for PID), rad.
+    pub command: Vec<Vec<f64>>,
+    /// The joint targets, rad.
+    pub target: Vec<f64>,
+    /// (step, probe, count) for every nonzero spike count.
+    pub spikes: Vec<(u32, usize, u32)>,
+    /// Spike-probe names, in probe order.
+    pub probes: Vec<String>,
+    /// Modelled chip time over the run, ps (0 without a chip).
+    pub chip_latency_ps: u64,
+    /// Modelled chip energy over the run, fJ.
+    pub chip_energy_fj: u64,
+}
+
+/// A closed-loop Jaco2 run from `start` towards joint targets `target`.
+pub fn run_jaco(
+    controller: ControllerKind,
+    start: [f64; 6],
+    target: [f64; 6],
+    duration_s: f64,
+    link: Option<&mut dyn Link>,
+    snn: Option<(&chip::Image, SnnSettings)>,
+) -> Result<Trajectory, HostError> {
+    let arm = arms::jaco2();
+    let steps = (duration_s / arm.timestep).round() as usize;
+    let goal = SVector::from(target);
+    let mut s = State::at_rest(SVector::from(start));
+    let mut rec = Trajectory {
+        t: Vec::with_capacity(steps + 1),
+        q: Vec::new(),
+        qd: Vec::new(),
+        ee: Vec::new(),
+        command: Vec::new(),
+        target: target.to_vec(),
+        spikes: Vec::new(),
+        probes: Vec::new(),
+        chip_latency_ps: 0,
+        chip_energy_fj: 0,
+    };
+    let record = |rec: &mut Trajectory, s: &State<6>, cmd: &SVector<f64, 6>| {
+        let ee: Vector3<f64> = arm.ee_pos(&s.q);
+        rec.t.push(s.t);
+        rec.q.push(s.q.iter().copied().collect());
+        rec.qd.push(s.qd.iter().copied().collect());
+        rec.ee.push([ee.x, ee.y, ee.z]);
+        rec.command.push(cmd.iter().copied().collect());
+    };
+    match controller {
+        ControllerKind::Pid => {
+            let mut osc = Osc::new(OscConfig::paper());
+            let x_d = arm.ee_pos(&goal);
+            record(&mut rec, &s, &goal);
+            for _ in 0..steps {
+                let u = osc.generate(&arm, &s.q, &s.qd, &x_d, None, None);
+                arm.step(&mut s, &u);
+                record(&mut rec, &s, &goal);
+            }
+        }
+        ControllerKind::SnnChip => {
+            let (image, cfg) = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled image".into()))?;
+            let link = link.ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
+            let ports: Vec<JointPorts> = (1..=6)
+                .map(|j| joint_ports(image, &format!("j{j}.")))
+                .collect::<Result<_, _>>()
+                .map_err(HostError::Ports)?;
+            rec.probes = image.spike_probes.iter().map(|p| p.name.clone()).collect();
+            let mut windows: Vec<VelocityWindow> =
+                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
+            // The commanded angles' own rate, fed forward so that tracking does not lag a ramp.
+            let mut cmd_rate: Vec<VelocityWindow> =
+                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
+            let mut cmd = s.q;
+            record(&mut rec, &s, &cmd);
+            for step in 0..steps {
+                let mut entries = Vec::with_capacity(24);
+                for (j, p) in ports.iter().enumerate() {
+                    let v = windows[j].push(s.q[j]);
+                    entries.extend(cfg.encoding.joint(p, s.q[j], goal[j], v));
+                }
+                let reply = link.exchange(&BiasFrame::new(step as u32, 1, &entries))?;
+                rec.chip_latency_ps += reply.latency_ps;
+                rec.chip_energy_fj += reply.energy_fj;
+                let counts = reply.counts();
+                for (k, &n) in counts.iter().enumerate() {
+                    if n > 0 {
+                        rec.spikes.push((reply.time_step, k, n));
+                    }
+                }
+                for (j, p) in ports.iter().enumerate() {
+                    let (e, f) = (counts.get(p.e).copied().unwrap_or(0), counts.get(p.f).copied().unwrap_or(0));
+                    cmd[j] += cfg.angle_step_rad * (e as f64 - f as f64);
+                }
+                let cmd_v = SVector::<f64, 6>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
+                let u = joint_control(&arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv);
+                arm.step(&mut s, &u);
+                record(&mut rec, &s, &cmd);
+            }
+        }
+    }
+    Ok(rec)
+}
+
+/// Compiles the shipped Jaco netlist and loads it behind an embedded link.
+pub fn embedded_jaco() -> Result<(chip::Image, SnnSettings, EmbeddedLink), HostError> {
+    let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join("jaco.toml"))?;
+    let chip = Chip::new(&compiled.image, &SnipRegistry::builtin())?;
+    let mut link = EmbeddedLink::new(chip)?;
+    link.set_timing(Some(&chip::timing::DAVIES_2018));
+    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale), link))
+}
+
+/// Per-joint step responses and end-effector smoothness of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Metrics {
+    /// Per joint, settling in the standard 2 % band.
+    pub joints: Vec<StepResponse>,
+    /// Per joint, settling in the paper's 20 % band (its Table I reading).
+    pub joints_paper_band: Vec<StepResponse>,
+    /// Final joint errors, rad.
+    pub final_error_rad: Vec<f64>,
+    /// End-effector smoothness.
+    pub end_effector: Smoothness,
+    /// Modelled chip energy per control step, nJ.
+    pub chip_energy_per_step_nj: f64,
+    /// Modelled chip time per control step, µs.
+    pub chip_latency_per_step_us: f64,
+}
+
+/// The metrics of a run.
+pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
+    let n = rec.q[0].len();
+    let joint = |j: usize, band: f64| {
+        let y: Vec<f64> = rec.q.iter().map(|q| q[j]).collect();
+        step_response(&rec.t, &y, rec.q[0][j], rec.target[j], band)
+    };
+    let steps = (rec.t.len().max(2) - 1) as f64;
+    Metrics {
+        joints: (0..n).map(|j| joint(j, 0.02)).collect(),
+        joints_paper_band: (0..n).map(|j| joint(j, 0.2)).collect(),
+        final_error_rad: (0..n).map(|j| rec.q.last().map_or(0.0, |q| q[j] - rec.target[j])).collect(),
+        end_effector: smoothness(&rec.ee, dt),
+        chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
+        chip_latency_per_step_us: rec.chip_latency_ps as f64 / 1e6 / steps,
+    }
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HostError + '_ {
+    move |source| HostError::Io { path: path.display().to_string(), source }
+}
+
+/// Writes `trajectory.csv`, `spikes.csv` and `metrics.json` into `dir`.
+pub fn write_outputs(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let n = rec.target.len();
+    let path = dir.join("trajectory.csv");
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&path).map_err(io_err(&path))?);
+    let mut header = vec!["t".to_string()];
+    for prefix in ["q", "qd", "command", "target"] {
+        header.extend((1..=n).map(|j| format!("{prefix}{j}")));
+    }
+    header.extend(["ee_x", "ee_y", "ee_z"].map(String::from));
+    writeln!(f, "{}", header.join(",")).map_err(io_err(&path))?;
+    for i in 0..rec.t.len() {
+        let mut row = vec![format!("{:.6}", rec.t[i])];
+        for v in rec.q[i].iter().chain(&rec.qd[i]).chain(&rec.command[i]).chain(&rec.target) {
+            row.push(format!("{v:.9}"));
+        }
+        row.extend(rec.ee[i].iter().map(|v| format!("{v:.9}")));
+        writeln!(f, "{}", row.join(",")).map_err(io_err(&path))?;
+    }
+    f.flush().map_err(io_err(&path))?;
+    let path = dir.join("spikes.csv");
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&path).map_err(io_err(&path))?);
+    writeln!(f, "step,probe,count").map_err(io_err(&path))?;
+    for &(step, k, count) in &rec.spikes {
+        writeln!(f, "{step},{},{count}", rec.probes.get(k).map_or("?", String::as_str)).map_err(io_err(&path))?;
+    }
+    f.flush().map_err(io_err(&path))?;
+    let path = dir.join("metrics.json");
+    std::fs::write(&path, serde_json::to_string_pretty(m).expect("metrics serialize")).map_err(io_err(&path))?;
+    Ok(())
+}

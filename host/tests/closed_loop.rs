@@ -1,0 +1,53 @@
+//! The closed loop on Jaco2: the spiking controller on the embedded chip and
+//! the OSC baseline both bring the arm to its target (Table I's movement).
+
+use host::run::{embedded_jaco, metrics, run_jaco, ControllerKind};
+
+fn targets() -> ([f64; 6], [f64; 6]) {
+    let start = plant::arms::JACO_START;
+    let mut target = start;
+    target[0] += 0.5;
+    (start, target)
+}
+
+#[test]
+fn snn_chip_brings_joint_1_to_its_target() {
+    let (start, target) = targets();
+    let (image, cfg, mut link) = embedded_jaco().unwrap();
+    let rec = run_jaco(ControllerKind::SnnChip, start, target, 3.0, Some(&mut link), Some((&image, cfg))).unwrap();
+    let m = metrics(&rec, 0.001);
+    assert!(m.final_error_rad[0].abs() < 0.02, "joint 1 ends {} rad off", m.final_error_rad[0]);
+    assert!(m.joints[0].overshoot_pct < 10.0, "overshoot {}", m.joints[0].overshoot_pct);
+    assert!(rec.spikes.iter().any(|&(_, k, _)| rec.probes[k] == "j1.e"), "the extensor drove it");
+    assert!(m.chip_energy_per_step_nj > 0.0 && m.chip_latency_per_step_us > 0.0, "the frames carry the cost model");
+    // The other joints were not asked to move and stay put.
+    for j in 1..6 {
+        assert!(m.final_error_rad[j].abs() < 0.02, "joint {} drifted {}", j + 1, m.final_error_rad[j]);
+    }
+}
+
+#[test]
+fn pid_brings_the_end_effector_to_the_target_pose() {
+    // The OSC aims at the end-effector position of the target pose. Its
+    // integral (abr_control's per-call sum) overshoots and swings back
+    // slowly (docs/plant.md), so the end effector passes the goal and
+    // settles near it.
+    let (start, target) = targets();
+    let rec = run_jaco(ControllerKind::Pid, start, target, 8.0, None, None).unwrap();
+    let arm = plant::arms::jaco2();
+    let goal = arm.ee_pos(&nalgebra::SVector::from(target));
+    let dist = |p: &[f64; 3]| ((p[0] - goal.x).powi(2) + (p[1] - goal.y).powi(2) + (p[2] - goal.z).powi(2)).sqrt();
+    let closest = rec.ee.iter().map(dist).fold(f64::INFINITY, f64::min);
+    assert!(closest < 0.02, "it never came within 2 cm ({closest} m)");
+    assert!(dist(rec.ee.last().unwrap()) < 0.03, "it ends {} m away", dist(rec.ee.last().unwrap()));
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let (start, target) = targets();
+    let run = || {
+        let (image, cfg, mut link) = embedded_jaco().unwrap();
+        run_jaco(ControllerKind::SnnChip, start, target, 0.5, Some(&mut link), Some((&image, cfg))).unwrap().q
+    };
+    assert_eq!(run(), run());
+}

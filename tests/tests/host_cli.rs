@@ -1,0 +1,38 @@
+//! `host run` as a user runs it: the main job on the embedded chip writes
+//! its trajectory, spikes and metrics; bad arguments exit 2.
+
+use std::process::Command;
+
+use e2e::{bin, Scratch};
+
+#[test]
+fn host_run_writes_trajectory_spikes_and_metrics() {
+    let dir = Scratch::new("hostrun");
+    let out = dir.path("run");
+    let o = Command::new(bin("host"))
+        .args(["run", "--arm", "jaco", "--controller", "snn-chip", "--duration", "0.5", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header = traj.lines().next().unwrap();
+    assert!(header.starts_with("t,q1,q2,q3,q4,q5,q6,qd1") && header.ends_with("ee_x,ee_y,ee_z"), "{header}");
+    assert_eq!(traj.lines().count(), 1 + 501);
+    let spikes = std::fs::read_to_string(out.join("spikes.csv")).unwrap();
+    assert!(spikes.lines().any(|l| l.contains(",j1.e,")), "joint 1's extensor fired");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["joints"].as_array().map(Vec::len), Some(6));
+    for key in ["peak_jerk", "integrated_squared_jerk", "ldlj", "sparc"] {
+        assert!(m["end_effector"][key].is_number(), "{key}");
+    }
+}
+
+#[test]
+fn host_run_refuses_bad_arguments() {
+    let o = Command::new(bin("host")).args(["run", "--targets", "1,2,3"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("6 joint angles"));
+    let o = Command::new(bin("host")).args(["run", "--duration", "-1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
