@@ -191,13 +191,33 @@ pub fn run_jaco(
     Ok(rec)
 }
 
-/// Compiles the shipped Jaco netlist and loads it behind an embedded link.
-pub fn embedded_jaco() -> Result<(chip::Image, SnnSettings, EmbeddedLink), HostError> {
+/// Compiles the shipped Jaco netlist.
+pub fn compile_jaco() -> Result<(chip::Image, SnnSettings), HostError> {
     let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join("jaco.toml"))?;
-    let chip = Chip::new(&compiled.image, &SnipRegistry::builtin())?;
-    let mut link = EmbeddedLink::new(chip)?;
+    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale)))
+}
+
+/// The compiled Jaco controller behind an embedded link (timing on).
+pub fn embedded_jaco() -> Result<(chip::Image, SnnSettings, EmbeddedLink), HostError> {
+    let (image, settings) = compile_jaco()?;
+    let mut link = EmbeddedLink::new(Chip::new(&image, &SnipRegistry::builtin())?)?;
     link.set_timing(Some(&chip::timing::DAVIES_2018));
-    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale), link))
+    Ok((image, settings, link))
+}
+
+/// The compiled Jaco controller on the `chipemu serve` of `board`: the image
+/// is saved to `image_path` and loaded by the server, then reset.
+pub fn ipc_jaco(
+    board: &str,
+    image_path: &Path,
+) -> Result<(chip::Image, SnnSettings, chip::link::ipc::IpcLink), HostError> {
+    let (image, settings) = compile_jaco()?;
+    image.save(image_path)?;
+    let mut link = chip::link::ipc::IpcLink::connect(board)?;
+    let path = image_path.canonicalize().map_err(io_err(image_path))?;
+    link.load(&path.display().to_string())?;
+    link.reset()?;
+    Ok((image, settings, link))
 }
 
 /// Per-joint step responses and end-effector smoothness of a run.

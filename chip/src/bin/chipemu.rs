@@ -57,6 +57,18 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Costs::Davies2018, requires = "timing")]
         costs: Costs,
     },
+    /// Serve the chip to a host over iceoryx2 (docs/protocol.md).
+    Serve {
+        /// Board name: the services are BOARD/write, BOARD/read, BOARD/control.
+        #[arg(long, default_value = "loihi0")]
+        board: String,
+        /// An image to load at start (hosts can also load one).
+        #[arg(long)]
+        image: Option<PathBuf>,
+        /// The timing model whose latency and energy the spike frames carry.
+        #[arg(long, value_enum, default_value_t = Costs::Davies2018)]
+        costs: Costs,
+    },
     /// Write one of the shipped example networks as an image file.
     Example {
         /// Which network.
@@ -130,6 +142,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Run { image, steps, probes, out, format, threads, timing, json, costs } => {
             let timing = timing.then_some((costs.table(), json));
             run_image(RunArgs { path: image, steps, probes, out, format, threads, timing })
+        }
+        Command::Serve { board, image, costs } => {
+            let image = image.map(|p| Image::load(&p)).transpose()?;
+            chip::link::ipc::serve(&board, image, &SnipRegistry::builtin(), Some(costs.table()))?;
+            Ok(())
         }
         Command::Example { name, out } => {
             let img = match name {

@@ -2,6 +2,8 @@
 //! `#[repr(C)]` structs of plain integers, the same for the embedded and
 //! the inter-process transport. Const assertions pin their sizes.
 
+use iceoryx2::prelude::ZeroCopySend;
+
 use crate::types::CxAddr;
 
 /// Version carried by every frame; a frame of another version is refused.
@@ -12,7 +14,7 @@ pub const MAX_BIASES: usize = 64;
 pub const MAX_PROBES: usize = 64;
 
 /// One bias write: the compartment (`CxAddr::to_word`) and its registers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]
 pub struct BiasEntry {
     /// Compartment address word.
@@ -24,7 +26,7 @@ pub struct BiasEntry {
 }
 
 /// Host → chip (Write channel): biases to set, then steps to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 pub struct BiasFrame {
     /// [`PROTOCOL_VERSION`].
@@ -78,7 +80,7 @@ impl FrameError {
 }
 
 /// Chip → host (Read channel): spike counts over the frame's steps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 pub struct SpikeFrame {
     /// [`PROTOCOL_VERSION`].
@@ -169,3 +171,108 @@ pub fn check(frame: &BiasFrame, exists: impl Fn(CxAddr) -> bool) -> Result<(), F
     }
     Ok(())
 }
+
+/// Longest image path a control request carries, bytes.
+pub const MAX_PATH: usize = 256;
+/// Longest message a control response carries, bytes.
+pub const MAX_MESSAGE: usize = 192;
+
+/// What a control request asks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ControlOp {
+    /// Load the image at `path` (and reset).
+    Load = 1,
+    /// Back to the state just after loading.
+    Reset = 2,
+    /// Report the time step, probes and error count.
+    Status = 3,
+    /// Stop serving.
+    Shutdown = 4,
+}
+
+/// Host → server (control service, request).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+pub struct ControlRequest {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u32,
+    /// A [`ControlOp`] as its number.
+    pub op: u32,
+    /// Bytes of `path` in use.
+    pub path_len: u32,
+    /// UTF-8 image path (for `Load`).
+    pub path: [u8; MAX_PATH],
+}
+
+/// Server → host (control service, response).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+pub struct ControlResponse {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u32,
+    /// 0 on success.
+    pub status: u32,
+    /// The chip's timestep counter.
+    pub time_step: u32,
+    /// Frames refused since the image was loaded.
+    pub errors: u32,
+    /// Spike probes of the loaded image.
+    pub probes: u32,
+    /// Bias ports of the loaded image.
+    pub biases: u32,
+    /// Bytes of `message` in use.
+    pub message_len: u32,
+    /// UTF-8 text: the error, or the image's name.
+    pub message: [u8; MAX_MESSAGE],
+}
+
+impl ControlRequest {
+    /// A request for `op`, with `path` for [`ControlOp::Load`] (cut at [`MAX_PATH`] bytes).
+    pub fn new(op: ControlOp, path: &str) -> Self {
+        let bytes = &path.as_bytes()[..path.len().min(MAX_PATH)];
+        let mut r = ControlRequest {
+            version: PROTOCOL_VERSION,
+            op: op as u32,
+            path_len: bytes.len() as u32,
+            path: [0; MAX_PATH],
+        };
+        r.path[..bytes.len()].copy_from_slice(bytes);
+        r
+    }
+
+    /// The path, if it is valid UTF-8 within bounds.
+    pub fn path(&self) -> Option<&str> {
+        std::str::from_utf8(self.path.get(..self.path_len as usize)?).ok()
+    }
+}
+
+impl ControlResponse {
+    /// A response with `status` and `message` (cut at [`MAX_MESSAGE`] bytes).
+    pub fn new(status: u32, message: &str) -> Self {
+        let mut end = message.len().min(MAX_MESSAGE);
+        while !message.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut r = ControlResponse {
+            version: PROTOCOL_VERSION,
+            status,
+            time_step: 0,
+            errors: 0,
+            probes: 0,
+            biases: 0,
+            message_len: end as u32,
+            message: [0; MAX_MESSAGE],
+        };
+        r.message[..end].copy_from_slice(&message.as_bytes()[..end]);
+        r
+    }
+
+    /// The message text.
+    pub fn message(&self) -> &str {
+        self.message.get(..self.message_len as usize).and_then(|b| std::str::from_utf8(b).ok()).unwrap_or("")
+    }
+}
+
+const _: () = assert!(std::mem::size_of::<ControlRequest>() == 12 + MAX_PATH);
+const _: () = assert!(std::mem::size_of::<ControlResponse>() == 28 + MAX_MESSAGE);

@@ -5,6 +5,7 @@
 //! ([`crate::snip::IoSnip`]): frames become its channel messages.
 
 pub mod frame;
+pub mod ipc;
 
 use frame::{check, BiasFrame, FrameError, SpikeFrame, MAX_PROBES};
 

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
-use host::run::{embedded_jaco, metrics, run_jaco, write_outputs, ControllerKind};
+use host::run::{embedded_jaco, ipc_jaco, metrics, run_jaco, write_outputs, ControllerKind};
 
 #[derive(Parser)]
 #[command(name = "host", version, about = "Drive a simulated arm with a controller on the emulated chip")]
@@ -38,7 +38,21 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
+        /// Where the chip runs: in this process, or on a `chipemu serve`.
+        #[arg(long, value_enum, default_value_t = ChipAt::Embedded)]
+        chip: ChipAt,
+        /// With --chip ipc: the board the server serves.
+        #[arg(long, default_value = "loihi0")]
+        board: String,
     },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ChipAt {
+    /// The chip in the host's process (no server).
+    Embedded,
+    /// A `chipemu serve --board NAME` process over iceoryx2.
+    Ipc,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -60,7 +74,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let Command::Run { arm: ArmName::Jaco, controller, targets, duration, out } = cli.command;
+    let Command::Run { arm: ArmName::Jaco, controller, targets, duration, out, chip, board } = cli.command;
     if !(duration > 0.0 && duration.is_finite()) {
         bail!("--duration must be a positive number of seconds, not {duration}");
     }
@@ -77,6 +91,11 @@ fn run(cli: Cli) -> Result<()> {
     };
     let rec = match controller {
         Controller::Pid => run_jaco(ControllerKind::Pid, start, target, duration, None, None)?,
+        Controller::SnnChip if chip == ChipAt::Ipc => {
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let (image, settings, mut link) = ipc_jaco(&board, &out.join("controller.img"))?;
+            run_jaco(ControllerKind::SnnChip, start, target, duration, Some(&mut link), Some((&image, settings)))?
+        }
         Controller::SnnChip => {
             let (image, settings, mut link) = embedded_jaco()?;
             run_jaco(ControllerKind::SnnChip, start, target, duration, Some(&mut link), Some((&image, settings)))?

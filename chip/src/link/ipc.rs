@@ -1,0 +1,357 @@
+//! The link over iceoryx2 (docs/protocol.md): one service namespace per
+//! board, `{board}/write` (bias frames, host → chip), `{board}/read` (spike
+//! frames, chip → host) and `{board}/control` (request–response). The
+//! server side is [`serve`] (`chipemu serve`); the host side is [`IpcLink`].
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeState;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use super::frame::{BiasFrame, ControlOp, ControlRequest, ControlResponse, SpikeFrame, PROTOCOL_VERSION};
+use super::{serve_frame, Link, LinkError};
+use crate::emulator::Chip;
+use crate::image::Image;
+use crate::snip::SnipRegistry;
+use crate::timing::CostTable;
+
+/// How long the host waits for any reply before it gives up.
+pub const REPLY_TIMEOUT: Duration = Duration::from_secs(1);
+/// How long the server busy-polls after the last frame before it sleeps.
+const HOT_POLL: Duration = Duration::from_millis(20);
+/// How long an idle server sleeps between polls.
+const IDLE_SLEEP: Duration = Duration::from_micros(200);
+/// Ports per service: room for a host that died before it was cleaned up.
+const MAX_PORTS: usize = 4;
+
+/// iceoryx2 logs at warning level by default (e.g. that it runs without a
+/// config file); keep it to errors unless `IOX2_LOG_LEVEL` says otherwise.
+fn quiet_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// The three service names of `board`.
+pub fn service_names(board: &str) -> Result<[ServiceName; 3], LinkError> {
+    let name = |suffix: &str| {
+        ServiceName::new(&format!("{board}/{suffix}"))
+            .map_err(|e| LinkError::Image(format!("board name '{board}': {e:?}")))
+    };
+    Ok([name("write")?, name("read")?, name("control")?])
+}
+
+fn iox<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> LinkError {
+    move |e| LinkError::Disconnected(format!("{what}: {e:?}"))
+}
+
+/// What the server does between frames, reported on stderr as it happens.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct ServeStats {
+    /// Frames served.
+    pub frames: u64,
+    /// Frames refused.
+    pub refused: u64,
+    /// Dead host nodes cleaned up.
+    pub cleaned: u64,
+}
+
+/// Serves `board` until a shutdown request (or a termination signal).
+/// Starts with `image` loaded if one is given; `costs` is the timing model
+/// whose latency and energy the spike frames carry.
+pub fn serve(
+    board: &str,
+    image: Option<Image>,
+    registry: &SnipRegistry,
+    costs: Option<&'static CostTable>,
+) -> Result<ServeStats, LinkError> {
+    quiet_logs();
+    let [write, read, control] = service_names(board)?;
+    let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+    let write_service = node
+        .service_builder(&write)
+        .publish_subscribe::<BiasFrame>()
+        .max_publishers(MAX_PORTS)
+        .max_subscribers(MAX_PORTS)
+        .subscriber_max_buffer_size(MAX_PORTS)
+        .open_or_create()
+        .map_err(iox("the write service"))?;
+    let read_service = node
+        .service_builder(&read)
+        .publish_subscribe::<SpikeFrame>()
+        .max_publishers(MAX_PORTS)
+        .max_subscribers(MAX_PORTS)
+        .subscriber_max_buffer_size(MAX_PORTS)
+        .open_or_create()
+        .map_err(iox("the read service"))?;
+    let control_service = node
+        .service_builder(&control)
+        .request_response::<ControlRequest, ControlResponse>()
+        .open_or_create()
+        .map_err(iox("the control service"))?;
+    let frames_in = write_service.subscriber_builder().create().map_err(iox("the write subscriber"))?;
+    let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
+    let server = control_service.server_builder().create().map_err(iox("the control server"))?;
+
+    let mut chip = match image {
+        Some(img) => Some(Chip::new(&img, registry).map_err(|e| LinkError::Image(e.to_string()))?),
+        None => None,
+    };
+    if let Some(c) = &mut chip {
+        c.set_timing(costs);
+    }
+    let mut errors = 0u32;
+    let mut stats = ServeStats::default();
+    let (mut last_frame, mut last_cleanup) = (Instant::now(), Instant::now());
+    eprintln!("chipemu serve: serving board '{board}'");
+    loop {
+        // Control requests.
+        while let Some(request) = server.receive().map_err(iox("receiving a control request"))? {
+            let req = *request.payload();
+            let (response, stop) = control_reply(&req, &mut chip, &mut errors, registry, costs);
+            request.send_copy(response).map_err(iox("answering a control request"))?;
+            if stop {
+                eprintln!("chipemu serve: shutting down after {} frames ({} refused)", stats.frames, stats.refused);
+                return Ok(stats);
+            }
+        }
+        // Bias frames.
+        let mut busy = false;
+        while let Some(sample) = frames_in.receive().map_err(iox("receiving a frame"))? {
+            busy = true;
+            let frame = *sample;
+            let reply = match &mut chip {
+                None => {
+                    errors += 1;
+                    SpikeFrame::refused(frame.seq, super::frame::FrameError::NoImage, errors)
+                }
+                Some(c) => match serve_frame(c, &frame, &mut errors) {
+                    Ok(r) => r,
+                    Err(LinkError::Refused(e)) => {
+                        stats.refused += 1;
+                        eprintln!("chipemu serve: refused frame {}: {e}", frame.seq);
+                        SpikeFrame::refused(frame.seq, e, errors)
+                    }
+                    Err(e) => return Err(e),
+                },
+            };
+            stats.frames += 1;
+            frames_out.send_copy(reply).map_err(iox("sending a spike frame"))?;
+        }
+        if busy {
+            last_frame = Instant::now();
+            continue;
+        }
+        if last_frame.elapsed() < HOT_POLL {
+            std::hint::spin_loop();
+            continue;
+        }
+        // Idle: notice hosts that died, clean up after them, and sleep a little.
+        if last_cleanup.elapsed() > Duration::from_secs(1) {
+            last_cleanup = Instant::now();
+            stats.cleaned += clean_dead_nodes();
+        }
+        if node.wait(IDLE_SLEEP).is_err() {
+            eprintln!("chipemu serve: terminated");
+            return Ok(stats);
+        }
+    }
+}
+
+/// Removes the stale ports of nodes whose process died; returns how many.
+fn clean_dead_nodes() -> u64 {
+    let mut cleaned = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(dead) = state {
+            if dead.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+                eprintln!("chipemu serve: a host died; its resources are cleaned up");
+            }
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+fn control_reply(
+    req: &ControlRequest,
+    chip: &mut Option<Chip>,
+    errors: &mut u32,
+    registry: &SnipRegistry,
+    costs: Option<&'static CostTable>,
+) -> (ControlResponse, bool) {
+    if req.version != PROTOCOL_VERSION {
+        *errors += 1;
+        return (
+            ControlResponse::new(
+                1,
+                &format!("control request of protocol version {}; this server speaks {PROTOCOL_VERSION}", req.version),
+            ),
+            false,
+        );
+    }
+    let status = |chip: &Option<Chip>, errors: u32, msg: &str| {
+        let mut r = ControlResponse::new(0, msg);
+        if let Some(c) = chip {
+            r.time_step = c.time();
+            r.probes = c.spike_probes().len() as u32;
+            r.biases = c.bias_ports().len() as u32;
+        }
+        r.errors = errors;
+        r
+    };
+    match req.op {
+        op if op == ControlOp::Load as u32 => {
+            let Some(path) = req.path() else {
+                return (ControlResponse::new(2, "the image path is not valid UTF-8"), false);
+            };
+            match Image::load(path.as_ref()).and_then(|img| Chip::new(&img, registry)) {
+                Ok(mut c) => {
+                    c.set_timing(costs);
+                    let name = c.image().name.clone();
+                    *chip = Some(c);
+                    *errors = 0;
+                    (status(chip, 0, &name), false)
+                }
+                Err(e) => (ControlResponse::new(3, &format!("{path}: {e}")), false),
+            }
+        }
+        op if op == ControlOp::Reset as u32 => match chip {
+            Some(c) => {
+                c.reset();
+                *errors = 0;
+                (status(chip, 0, "reset"), false)
+            }
+            None => (ControlResponse::new(4, "no image is loaded"), false),
+        },
+        op if op == ControlOp::Status as u32 => {
+            (status(chip, *errors, chip.as_ref().map_or("no image", |c| c.image().name.as_str())), false)
+        }
+        op if op == ControlOp::Shutdown as u32 => (status(chip, *errors, "shutting down"), true),
+        op => {
+            *errors += 1;
+            (ControlResponse::new(5, &format!("unknown control operation {op}")), false)
+        }
+    }
+}
+
+/// The host's end of the link: a running `chipemu serve` on `board`.
+pub struct IpcLink {
+    node: Node<ipc::Service>,
+    frames_out: Publisher<ipc::Service, BiasFrame, ()>,
+    frames_in: Subscriber<ipc::Service, SpikeFrame, ()>,
+    control: iceoryx2::port::client::Client<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    board: String,
+}
+
+impl IpcLink {
+    /// Connects to the server of `board`; fails at once if none is running.
+    pub fn connect(board: &str) -> Result<Self, LinkError> {
+        quiet_logs();
+        let [write, read, control] = service_names(board)?;
+        let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+        let write_service =
+            node.service_builder(&write).publish_subscribe::<BiasFrame>().open().map_err(absent(board))?;
+        let read_service =
+            node.service_builder(&read).publish_subscribe::<SpikeFrame>().open().map_err(absent(board))?;
+        let control_service = node
+            .service_builder(&control)
+            .request_response::<ControlRequest, ControlResponse>()
+            .open()
+            .map_err(absent(board))?;
+        let link = IpcLink {
+            frames_out: write_service.publisher_builder().create().map_err(iox("the write publisher"))?,
+            frames_in: read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?,
+            control: control_service.client_builder().create().map_err(iox("the control client"))?,
+            node,
+            board: board.to_string(),
+        };
+        Ok(link)
+    }
+
+    /// Sends a control request and waits for its response (at most [`REPLY_TIMEOUT`]).
+    pub fn request(&mut self, req: &ControlRequest) -> Result<ControlResponse, LinkError> {
+        let pending = self.control.send_copy(*req).map_err(iox("sending a control request"))?;
+        let start = Instant::now();
+        loop {
+            if let Some(r) = pending.receive().map_err(iox("receiving a control response"))? {
+                return Ok(*r.payload());
+            }
+            if start.elapsed() > REPLY_TIMEOUT {
+                return Err(self.gone());
+            }
+            std::thread::yield_now();
+        }
+    }
+
+    /// Asks the server to load the image at `path`.
+    pub fn load(&mut self, path: &str) -> Result<ControlResponse, LinkError> {
+        let r = self.request(&ControlRequest::new(ControlOp::Load, path))?;
+        if r.status != 0 {
+            return Err(LinkError::Image(r.message().to_string()));
+        }
+        Ok(r)
+    }
+
+    fn gone(&self) -> LinkError {
+        LinkError::Disconnected(format!(
+            "on board '{}' did not answer within {} s",
+            self.board,
+            REPLY_TIMEOUT.as_secs()
+        ))
+    }
+
+    /// The node, for waiting on signals.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+}
+
+impl Link for IpcLink {
+    fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
+        self.frames_out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
+        let start = Instant::now();
+        loop {
+            while let Some(sample) = self.frames_in.receive().map_err(iox("receiving a spike frame"))? {
+                let reply = *sample;
+                if reply.seq != frame.seq {
+                    continue; // a late reply to an earlier frame
+                }
+                if reply.status != 0 {
+                    return Err(LinkError::Refused(refusal(reply.status)));
+                }
+                return Ok(reply);
+            }
+            if start.elapsed() > REPLY_TIMEOUT {
+                return Err(self.gone());
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    fn reset(&mut self) -> Result<(), LinkError> {
+        let r = self.request(&ControlRequest::new(ControlOp::Reset, ""))?;
+        if r.status != 0 {
+            return Err(LinkError::Image(r.message().to_string()));
+        }
+        Ok(())
+    }
+}
+
+fn absent<E>(board: &str) -> impl Fn(E) -> LinkError + '_ {
+    move |_| {
+        LinkError::Disconnected(format!("on board '{board}' is not running (start `chipemu serve --board {board}`)"))
+    }
+}
+
+fn refusal(code: u32) -> super::frame::FrameError {
+    use super::frame::FrameError::*;
+    match code {
+        1 => Version(0),
+        2 => Length(0),
+        3 => NoSteps,
+        4 => NoSuchCompartment(0),
+        5 => BiasRange(0),
+        _ => NoImage,
+    }
+}

@@ -1,0 +1,179 @@
+//! The real `chipemu serve` and a real `host` over iceoryx2: identical to
+//! the embedded run, and the faults of issue 5 (a refused frame, a host that
+//! dies, a server that dies, no server at all). Every test has its own
+//! board name, so they run in parallel, and stops its server.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use chip::link::frame::{BiasEntry, BiasFrame, ControlOp, ControlRequest, FrameError};
+use chip::link::ipc::IpcLink;
+use chip::link::{Link, LinkError};
+use e2e::{bin, Scratch};
+
+/// A `chipemu serve` child, shut down (or killed) when dropped.
+struct Server(Child, String);
+
+impl Server {
+    fn start(tag: &str) -> Server {
+        let board = format!("e2e-{}-{tag}", std::process::id());
+        let child =
+            Command::new(bin("chipemu")).args(["serve", "--board", &board]).stderr(Stdio::null()).spawn().unwrap();
+        // Wait until the services exist.
+        let start = Instant::now();
+        while IpcLink::connect(&board).is_err() {
+            assert!(start.elapsed() < Duration::from_secs(10), "the server did not come up");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Server(child, board)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Ok(mut link) = IpcLink::connect(&self.1) {
+            let _ = link.request(&ControlRequest::new(ControlOp::Shutdown, ""));
+        }
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn host(args: &[&str]) -> Command {
+    let mut c = Command::new(bin("host"));
+    c.args(args);
+    c
+}
+
+#[test]
+fn ipc_and_embedded_runs_are_identical() {
+    let server = Server::start("same");
+    let dir = Scratch::new("same");
+    let (ipc, emb) = (dir.path("ipc"), dir.path("emb"));
+    let o = host(&["run", "--chip", "ipc", "--board", &server.1, "--duration", "1", "--out", ipc.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = host(&["run", "--duration", "1", "--out", emb.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success());
+    for file in ["trajectory.csv", "spikes.csv", "metrics.json"] {
+        assert!(std::fs::read(ipc.join(file)).unwrap() == std::fs::read(emb.join(file)).unwrap(), "{file} differs");
+    }
+}
+
+#[test]
+fn refused_frames_are_counted_and_the_server_keeps_serving() {
+    let server = Server::start("refuse");
+    let dir = Scratch::new("refuse");
+    let img = dir.path("jaco.img");
+    compiler::compile_file(&compiler::shipped_netlists_dir().join("jaco.toml")).unwrap().image.save(&img).unwrap();
+    let mut link = IpcLink::connect(&server.1).unwrap();
+    link.load(img.to_str().unwrap()).unwrap();
+    let mut wrong = BiasFrame::new(1, 1, &[]);
+    wrong.version = 9;
+    assert!(matches!(link.exchange(&wrong), Err(LinkError::Refused(FrameError::Version(_)))));
+    let mut long = BiasFrame::new(2, 1, &[]);
+    long.len = 999;
+    assert!(matches!(link.exchange(&long), Err(LinkError::Refused(FrameError::Length(_)))));
+    let nowhere = BiasFrame::new(3, 1, &[BiasEntry { cx: chip::CxAddr::new(0, 9, 0).to_word(), mant: 1, exp: 0 }]);
+    assert!(matches!(link.exchange(&nowhere), Err(LinkError::Refused(FrameError::NoSuchCompartment(_)))));
+    let ok = link.exchange(&BiasFrame::new(4, 3, &[])).unwrap();
+    assert_eq!((ok.status, ok.errors, ok.time_step), (0, 3, 3));
+    let status = link.request(&ControlRequest::new(ControlOp::Status, "")).unwrap();
+    assert_eq!((status.errors, status.probes, status.biases), (3, 12, 24));
+    let bad = link.request(&ControlRequest { version: 7, ..ControlRequest::new(ControlOp::Status, "") }).unwrap();
+    assert_ne!(bad.status, 0);
+    assert!(bad.message().contains("protocol version 7"));
+}
+
+#[test]
+fn a_host_that_dies_mid_run_does_not_stop_the_server() {
+    let server = Server::start("hostdies");
+    let dir = Scratch::new("hostdies");
+    let mut doomed = host(&[
+        "run",
+        "--chip",
+        "ipc",
+        "--board",
+        &server.1,
+        "--duration",
+        "60",
+        "--out",
+        dir.path("a").to_str().unwrap(),
+    ])
+    .stderr(Stdio::null())
+    .spawn()
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    doomed.kill().unwrap(); // SIGKILL: no chance to clean up
+    doomed.wait().unwrap();
+    let o = host(&[
+        "run",
+        "--chip",
+        "ipc",
+        "--board",
+        &server.1,
+        "--duration",
+        "0.5",
+        "--out",
+        dir.path("b").to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "the next host was not served: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_host_exits_soon_after_its_server_dies() {
+    let mut server = Server::start("serverdies");
+    let dir = Scratch::new("serverdies");
+    let mut h = host(&[
+        "run",
+        "--chip",
+        "ipc",
+        "--board",
+        &server.1,
+        "--duration",
+        "60",
+        "--out",
+        dir.path("a").to_str().unwrap(),
+    ])
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    server.0.kill().unwrap();
+    let killed = Instant::now();
+    let status = loop {
+        if let Some(s) = h.try_wait().unwrap() {
+            break s;
+        }
+        assert!(killed.elapsed() < Duration::from_secs(5), "the host hangs after its server died");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let waited = killed.elapsed();
+    assert_eq!(status.code(), Some(2));
+    let mut err = String::new();
+    std::io::Read::read_to_string(h.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(err.contains("did not answer within 1 s"), "{err}");
+    assert!(waited < Duration::from_millis(1500), "took {waited:?}");
+}
+
+#[test]
+fn a_host_without_a_server_says_so() {
+    let board = format!("e2e-{}-nobody", std::process::id());
+    let dir = Scratch::new("nobody");
+    let start = Instant::now();
+    let o =
+        host(&["run", "--chip", "ipc", "--board", &board, "--out", dir.path("a").to_str().unwrap()]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not running"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(start.elapsed() < Duration::from_secs(5));
+}
