@@ -45,6 +45,19 @@ enum Command {
         #[arg(long, default_value = "loihi0")]
         board: String,
     },
+    /// Time the link round trip over iceoryx2 (against a `chipemu serve` it
+    /// starts) and the closed loop's speed, embedded and ipc.
+    Bench {
+        /// One JSON object per measure instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Round trips to time.
+        #[arg(long, default_value_t = 20_000)]
+        round_trips: usize,
+        /// Simulated seconds of closed loop to time.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+    },
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -74,7 +87,12 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let Command::Run { arm: ArmName::Jaco, controller, targets, duration, out, chip, board } = cli.command;
+    let (controller, targets, duration, out, chip, board) = match cli.command {
+        Command::Run { arm: ArmName::Jaco, controller, targets, duration, out, chip, board } => {
+            (controller, targets, duration, out, chip, board)
+        }
+        Command::Bench { json, round_trips, seconds } => return bench(json, round_trips, seconds),
+    };
     if !(duration > 0.0 && duration.is_finite()) {
         bail!("--duration must be a positive number of seconds, not {duration}");
     }
@@ -115,5 +133,30 @@ fn run(cli: Cli) -> Result<()> {
         m.end_effector.peak_jerk,
         out.display()
     );
+    Ok(())
+}
+
+fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
+    if round_trips < 10 || !(seconds > 0.0 && seconds.is_finite()) {
+        bail!("--round-trips must be at least 10 and --seconds positive");
+    }
+    let exe = std::env::current_exe().context("locating the host binary")?;
+    let chipemu = exe.with_file_name("chipemu");
+    if !chipemu.exists() {
+        bail!("{} not found: build it with `cargo build --release -p chip`", chipemu.display());
+    }
+    let scratch = std::env::temp_dir().join(format!("chipemu-host-bench-{}", std::process::id()));
+    let lines = host::bench::bench(&chipemu, &scratch, round_trips, seconds);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let lines = lines?;
+    for l in &lines {
+        if json {
+            println!("{}", serde_json::to_string(l)?);
+        } else if let Some(p99) = l.p99 {
+            println!("{:<40} median {:>8.2} µs   p99 {:>8.2} µs   ({} round trips)", l.measure, l.median, p99, l.n);
+        } else {
+            println!("{:<40} {:>8.1}× real time   ({} s simulated)", l.measure, l.median, l.n);
+        }
+    }
     Ok(())
 }

@@ -1,0 +1,112 @@
+//! `host bench`: the link's round trip over iceoryx2 between two processes
+//! (write frame → run one timestep → read frame), and the closed loop's
+//! speed as a multiple of real time at a 1 ms control step.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use chip::link::frame::{BiasFrame, ControlOp, ControlRequest};
+use chip::link::ipc::IpcLink;
+use chip::link::Link;
+use serde::Serialize;
+
+use crate::run::{embedded_jaco, ipc_jaco, run_jaco, ControllerKind, HostError};
+
+/// One line of `host bench`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchLine {
+    /// What was measured.
+    pub measure: String,
+    /// Median, µs (round trip) or the real-time factor (closed loop).
+    pub median: f64,
+    /// 99th percentile, µs (round trip only).
+    pub p99: Option<f64>,
+    /// Samples or simulated seconds.
+    pub n: u64,
+}
+
+struct ServerChild(Child);
+
+impl Drop for ServerChild {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start_server(chipemu: &Path, board: &str) -> Result<ServerChild, HostError> {
+    let child = Command::new(chipemu)
+        .args(["serve", "--board", board])
+        .stderr(Stdio::null())
+        .spawn()
+        .map_err(|source| HostError::Io { path: chipemu.display().to_string(), source })?;
+    let server = ServerChild(child);
+    let start = Instant::now();
+    while IpcLink::connect(board).is_err() {
+        if start.elapsed() > Duration::from_secs(10) {
+            return Err(HostError::Ports(format!("{} did not start serving '{board}'", chipemu.display())));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(server)
+}
+
+/// Runs the benchmark with the `chipemu` binary at `chipemu`, writing the
+/// controller image into `scratch`.
+pub fn bench(
+    chipemu: &Path,
+    scratch: &Path,
+    round_trips: usize,
+    loop_seconds: f64,
+) -> Result<Vec<BenchLine>, HostError> {
+    let board = format!("bench-{}", std::process::id());
+    let _server = start_server(chipemu, &board)?;
+    std::fs::create_dir_all(scratch).map_err(|source| HostError::Io { path: scratch.display().to_string(), source })?;
+    let (image, _settings, mut link) = ipc_jaco(&board, &scratch.join("bench.img"))?;
+    // The controller's own frame: 24 biases, one step.
+    let entries: Vec<_> = image
+        .bias_ports
+        .iter()
+        .map(|p| chip::link::frame::BiasEntry { cx: p.cx.to_word(), mant: 100, exp: 0 })
+        .collect();
+    let mut times = Vec::with_capacity(round_trips);
+    for i in 0..(round_trips + round_trips / 10) {
+        let frame = BiasFrame::new(i as u32, 1, &entries);
+        let t = Instant::now();
+        link.exchange(&frame)?;
+        if i >= round_trips / 10 {
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let pick = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+    let mut out = vec![BenchLine {
+        measure: "link_round_trip_us".into(),
+        median: pick(0.5),
+        p99: Some(pick(0.99)),
+        n: times.len() as u64,
+    }];
+    let (start, mut target) = (plant::arms::JACO_START, plant::arms::JACO_START);
+    target[0] += 0.5;
+    let t = Instant::now();
+    let (img, cfg, mut emb) = embedded_jaco()?;
+    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut emb), Some((&img, cfg)))?;
+    out.push(BenchLine {
+        measure: "closed_loop_realtime_factor_embedded".into(),
+        median: loop_seconds / t.elapsed().as_secs_f64(),
+        p99: None,
+        n: loop_seconds as u64,
+    });
+    link.reset()?;
+    let t = Instant::now();
+    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut link), Some((&image, cfg)))?;
+    out.push(BenchLine {
+        measure: "closed_loop_realtime_factor_ipc".into(),
+        median: loop_seconds / t.elapsed().as_secs_f64(),
+        p99: None,
+        n: loop_seconds as u64,
+    });
+    let _ = link.request(&ControlRequest::new(ControlOp::Shutdown, ""));
+    Ok(out)
+}
