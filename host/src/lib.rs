@@ -6,4 +6,5 @@
 pub mod bench;
 pub mod encode;
 pub mod metrics;
+pub mod replay_cli;
 pub mod run;

@@ -36,3 +36,28 @@ fn host_run_refuses_bad_arguments() {
     let o = Command::new(bin("host")).args(["run", "--duration", "-1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn host_plant_replays_torques_open_loop() {
+    let dir = Scratch::new("plant");
+    let torques = dir.path("tau.csv");
+    std::fs::write(&torques, "tau1,tau2\n100,50\n100,50\n-50,0\n").unwrap();
+    let out = dir.path("states.csv");
+    let o = Command::new(bin("host"))
+        .args(["plant", "--arm", "reacher", "--torques", torques.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,q1,q2,qd1,qd2,ee_x,ee_y,ee_z");
+    assert_eq!(lines.len(), 1 + 4, "the initial state and one row per torque row");
+    assert!(lines[1].starts_with("0.000000,0.000000000,0.000000000"));
+    std::fs::write(&torques, "1,2\n3\n").unwrap();
+    let o = Command::new(bin("host"))
+        .args(["plant", "--arm", "reacher", "--torques", torques.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("tau.csv:2: 1 torques; this arm has 2 joints"));
+}

@@ -45,6 +45,18 @@ enum Command {
         #[arg(long, default_value = "loihi0")]
         board: String,
     },
+    /// Replay a torque sequence open loop through the plant, one row per model step.
+    Plant {
+        /// The arm.
+        #[arg(long, value_enum)]
+        arm: PlantArm,
+        /// Joint torques, N·m: one comma-separated row per model step (header optional).
+        #[arg(long)]
+        torques: PathBuf,
+        /// Where to write t, q…, qd…, ee_x, ee_y, ee_z.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Time the link round trip over iceoryx2 (against a `chipemu serve` it
     /// starts) and the closed loop's speed, embedded and ipc.
     Bench {
@@ -58,6 +70,14 @@ enum Command {
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PlantArm {
+    /// Jaco2 from its start pose (Euler, 1 ms).
+    Jaco,
+    /// Reacher from q = 0 (RK4, 10 ms).
+    Reacher,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -92,6 +112,20 @@ fn run(cli: Cli) -> Result<()> {
             (controller, targets, duration, out, chip, board)
         }
         Command::Bench { json, round_trips, seconds } => return bench(json, round_trips, seconds),
+        Command::Plant { arm, torques, out } => {
+            let n = match arm {
+                PlantArm::Jaco => {
+                    let rows = host::replay_cli::read_torques::<6>(&torques)?;
+                    host::replay_cli::replay_to_csv(&plant::arms::jaco2(), plant::arms::JACO_START, &rows, &out)?
+                }
+                PlantArm::Reacher => {
+                    let rows = host::replay_cli::read_torques::<2>(&torques)?;
+                    host::replay_cli::replay_to_csv(&plant::arms::reacher(), [0.0, 0.0], &rows, &out)?
+                }
+            };
+            eprintln!("host: wrote {n} states to {}", out.display());
+            return Ok(());
+        }
     };
     if !(duration > 0.0 && duration.is_finite()) {
         bail!("--duration must be a positive number of seconds, not {duration}");
