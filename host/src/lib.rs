@@ -8,3 +8,4 @@ pub mod encode;
 pub mod metrics;
 pub mod replay_cli;
 pub mod run;
+pub mod snn_cpu;

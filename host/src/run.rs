@@ -48,6 +48,8 @@ pub enum ControllerKind {
     SnnChip,
     /// abr_control's operational space controller (the paper's PID baseline).
     Pid,
+    /// The paper's floating-point network (Eq. 1–5) on the host's CPU.
+    SnnCpu(crate::snn_cpu::Ablation),
 }
 
 /// Settings of the spiking controller's host side.
@@ -145,6 +147,34 @@ pub fn run_jaco(
                 let u = osc.generate(&arm, &s.q, &s.qd, &x_d, None, None);
                 arm.step(&mut s, &u);
                 record(&mut rec, &s, &goal);
+            }
+        }
+        ControllerKind::SnnCpu(ablation) => {
+            let scale = snn.map_or(1.0, |(_, c)| c.encoding.scale);
+            let cfg = snn.map_or(SnnSettings::defaults(scale), |(_, c)| c);
+            let mut net = crate::snn_cpu::CpuNetwork::jaco(crate::snn_cpu::CpuParams::default(), ablation);
+            let mut windows: Vec<VelocityWindow> =
+                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
+            let mut cmd_rate: Vec<VelocityWindow> =
+                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
+            let mut cmd = s.q;
+            rec.probes = (1..=6).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect();
+            record(&mut rec, &s, &cmd);
+            for step in 0..steps {
+                let theta: Vec<f64> = s.q.iter().copied().collect();
+                let vel: Vec<f64> = (0..6).map(|j| windows[j].push(s.q[j])).collect();
+                for (j, (e, f)) in net.step(&theta, &target, &vel).into_iter().enumerate() {
+                    cmd[j] += cfg.angle_step_rad * (f64::from(u8::from(e)) - f64::from(u8::from(f)));
+                    for (k, spiked) in [(2 * j, e), (2 * j + 1, f)] {
+                        if spiked {
+                            rec.spikes.push((step as u32 + 1, k, 1));
+                        }
+                    }
+                }
+                let cmd_v = SVector::<f64, 6>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
+                let u = joint_control(&arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv);
+                arm.step(&mut s, &u);
+                record(&mut rec, &s, &cmd);
             }
         }
         ControllerKind::SnnChip => {

@@ -51,3 +51,20 @@ fn runs_are_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn snn_cpu_reaches_the_target_and_facilitation_slows_the_start() {
+    use host::snn_cpu::Ablation;
+    let (start, target) = targets();
+    let (image, cfg) = host::run::compile_jaco().unwrap();
+    let run = |ablation| {
+        let rec = run_jaco(ControllerKind::SnnCpu(ablation), start, target, 3.0, None, Some((&image, cfg))).unwrap();
+        metrics(&rec, 0.001)
+    };
+    let full = run(Ablation::default());
+    assert!(full.final_error_rad[0].abs() < 0.05, "joint 1 ends {} rad off", full.final_error_rad[0]);
+    assert!(full.joints[0].overshoot_pct < 5.0, "overshoot {}", full.joints[0].overshoot_pct);
+    let bare = run(Ablation { psi: true, facilitation: true });
+    let (r_full, r_bare) = (full.joints[0].rise_time_s.unwrap(), bare.joints[0].rise_time_s.unwrap());
+    assert!(r_bare < r_full, "without facilitation and PSI the movement starts sooner: {r_bare} vs {r_full}");
+}

@@ -38,6 +38,9 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
+        /// With snn-cpu: mechanisms to switch off, e.g. `psi` or `psi,facilitation`.
+        #[arg(long, value_enum, value_delimiter = ',')]
+        ablate: Vec<Mechanism>,
         /// Where the chip runs: in this process, or on a `chipemu serve`.
         #[arg(long, value_enum, default_value_t = ChipAt::Embedded)]
         chip: ChipAt,
@@ -72,6 +75,14 @@ enum Command {
     },
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Mechanism {
+    /// Presynaptic inhibition.
+    Psi,
+    /// Synaptic facilitation.
+    Facilitation,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum PlantArm {
     /// Jaco2 from its start pose (Euler, 1 ms).
@@ -100,6 +111,8 @@ enum Controller {
     SnnChip,
     /// The operational space controller baseline.
     Pid,
+    /// The paper's floating-point network (Eq. 1–5) on the CPU.
+    SnnCpu,
 }
 
 fn main() -> ExitCode {
@@ -107,9 +120,16 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let (controller, targets, duration, out, chip, board) = match cli.command {
-        Command::Run { arm: ArmName::Jaco, controller, targets, duration, out, chip, board } => {
-            (controller, targets, duration, out, chip, board)
+    let (controller, targets, duration, out, chip, board, ablation) = match cli.command {
+        Command::Run { arm: ArmName::Jaco, controller, targets, duration, out, chip, board, ablate } => {
+            if !ablate.is_empty() && !matches!(controller, Controller::SnnCpu) {
+                bail!("--ablate applies to --controller snn-cpu (the chip has no PSI, and its facilitation is a compartment tree)");
+            }
+            let ablation = host::snn_cpu::Ablation {
+                psi: ablate.contains(&Mechanism::Psi),
+                facilitation: ablate.contains(&Mechanism::Facilitation),
+            };
+            (controller, targets, duration, out, chip, board, ablation)
         }
         Command::Bench { json, round_trips, seconds } => return bench(json, round_trips, seconds),
         Command::Plant { arm, torques, out } => {
@@ -143,6 +163,10 @@ fn run(cli: Cli) -> Result<()> {
     };
     let rec = match controller {
         Controller::Pid => run_jaco(ControllerKind::Pid, start, target, duration, None, None)?,
+        Controller::SnnCpu => {
+            let (image, settings) = host::run::compile_jaco()?;
+            run_jaco(ControllerKind::SnnCpu(ablation), start, target, duration, None, Some((&image, settings)))?
+        }
         Controller::SnnChip if chip == ChipAt::Ipc => {
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let (image, settings, mut link) = ipc_jaco(&board, &out.join("controller.img"))?;
@@ -162,6 +186,7 @@ fn run(cli: Cli) -> Result<()> {
         match controller {
             Controller::Pid => "pid",
             Controller::SnnChip => "snn-chip",
+            Controller::SnnCpu => "snn-cpu",
         },
         worst,
         m.end_effector.peak_jerk,

@@ -1,0 +1,248 @@
+//! The paper's floating-point controller (`snn-cpu`), Eq. 1–5, read as
+//! shared/paper/NOTES.md decides:
+//!
+//! - LIF (Eq. 1–2): u(t) = u(t−1)·d_u + Σ w s(t−1) + I; v(t) = v(t−1)·d_v + u(t)
+//!   while v(t−1) < V_th; a neuron whose v(t−1) reached V_th spikes at t and
+//!   is reset to 0.
+//! - Current converters: ePPC⁻ receives a current ∝ θ_d − θ, ePPC⁺ ∝ θ − θ_d
+//!   (exactly one is positive); dPPC⁺ ∝ dθ/dt, dPPC⁻ ∝ −dθ/dt.
+//! - Facilitation (Eq. 3): f(t) = min(1, f(t−1)·d_fac + U_fac·s_ePPC(t−1)),
+//!   d_fac = exp(−1 ms / 500 ms), U_fac = 0.005.
+//! - Presynaptic inhibition (Eq. 4): p(t) = p(t−1)·d_PSI + U_PSI·s_PSI(t−1),
+//!   g(t) = max(0, g_max − p(t)), d_PSI = exp(−1 ms / 50 ms), U_PSI = 0.005;
+//!   the PSI neuron is driven by both ePPCs.
+//! - Eq. 5: the ePPC → motor weight is W·f·g.
+
+use serde::Serialize;
+
+/// A leaky integrate-and-fire neuron of Eq. 1–2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Lif {
+    u: f64,
+    v: f64,
+    d_u: f64,
+    d_v: f64,
+    v_th: f64,
+}
+
+impl Lif {
+    fn new(d_u: f64, d_v: f64, v_th: f64) -> Self {
+        Lif { u: 0.0, v: 0.0, d_u, d_v, v_th }
+    }
+
+    /// One step with input `input` (synaptic plus external); returns the spike.
+    fn step(&mut self, input: f64) -> bool {
+        self.u = self.u * self.d_u + input;
+        if self.v >= self.v_th {
+            self.v = 0.0;
+            true
+        } else {
+            self.v = self.v * self.d_v + self.u;
+            false
+        }
+    }
+}
+
+/// Which adaptation mechanisms are switched off (the paper's ablations).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Ablation {
+    /// Presynaptic inhibition off: g = 1.
+    pub psi: bool,
+    /// Facilitation off: f = 1.
+    pub facilitation: bool,
+}
+
+/// The network's parameters (issue 6 tunes them).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CpuParams {
+    /// Current into an ePPC per radian of error.
+    pub error_gain: f64,
+    /// Current into a dPPC per rad/s.
+    pub velocity_gain: f64,
+    /// W: ePPC → motor weight before facilitation and inhibition.
+    pub w_motor: f64,
+    /// dPPC → motor weight.
+    pub w_brake: f64,
+    /// ePPC → PSI weight.
+    pub w_psi: f64,
+    /// Leading → subordinate motor weight (negative: the figure's inhibition).
+    pub w_coupling: f64,
+    /// Facilitation decay per step.
+    pub d_fac: f64,
+    /// Facilitation increment per ePPC spike.
+    pub u_fac: f64,
+    /// Presynaptic-inhibition decay per step.
+    pub d_psi: f64,
+    /// Presynaptic-inhibition increment per PSI spike.
+    pub u_psi: f64,
+    /// g_max.
+    pub g_max: f64,
+}
+
+impl Default for CpuParams {
+    fn default() -> Self {
+        CpuParams {
+            error_gain: 0.5,
+            velocity_gain: 0.2,
+            w_motor: 6.0,
+            w_brake: 0.4,
+            w_psi: 1.0,
+            w_coupling: -0.3,
+            d_fac: (-1.0f64 / 500.0).exp(),
+            u_fac: 0.005,
+            d_psi: (-1.0f64 / 50.0).exp(),
+            u_psi: 0.005,
+            g_max: 1.0,
+        }
+    }
+}
+
+/// One joint's network: ePPC±, dPPC±, E, F, PSI and the adaptation state.
+#[derive(Debug, Clone)]
+struct Joint {
+    eppc_pos: Lif,
+    eppc_neg: Lif,
+    dppc_pos: Lif,
+    dppc_neg: Lif,
+    e: Lif,
+    f: Lif,
+    psi: Lif,
+    /// Facilitation of ePPC⁻ → E and of ePPC⁺ → F.
+    fac: [f64; 2],
+    /// Accumulated presynaptic inhibition.
+    p: f64,
+    /// Last step's spikes: ePPC⁺, ePPC⁻, dPPC⁺, dPPC⁻, E, F, PSI.
+    spikes: [bool; 7],
+}
+
+impl Joint {
+    fn new() -> Self {
+        // PPCs leak slowly (τ_v = 1 s): a faster leak leaves a dead zone of
+        // |e| < V_th (1 − d_v) / error_gain where no ePPC ever fires.
+        let ppc = Lif::new(0.0, (-1.0f64 / 1000.0).exp(), 1.0);
+        let motor = Lif::new((-1.0f64 / 5.0).exp(), (-1.0f64 / 20.0).exp(), 1.0);
+        Joint {
+            eppc_pos: ppc,
+            eppc_neg: ppc,
+            dppc_pos: ppc,
+            dppc_neg: ppc,
+            e: motor,
+            f: motor,
+            psi: motor,
+            fac: [0.0; 2],
+            p: 0.0,
+            spikes: [false; 7],
+        }
+    }
+}
+
+/// The whole controller: one network per joint and the leading-joint coupling.
+#[derive(Debug, Clone)]
+pub struct CpuNetwork {
+    joints: Vec<Joint>,
+    /// (leading, subordinate) joint pairs.
+    coupling: Vec<(usize, usize)>,
+    params: CpuParams,
+    ablation: Ablation,
+}
+
+impl CpuNetwork {
+    /// Jaco's network: joint 1 leads joint 2, joints 1 and 2 lead 3–6.
+    pub fn jaco(params: CpuParams, ablation: Ablation) -> Self {
+        let mut coupling = vec![(0, 1)];
+        for lead in 0..2 {
+            coupling.extend((2..6).map(|sub| (lead, sub)));
+        }
+        CpuNetwork { joints: (0..6).map(|_| Joint::new()).collect(), coupling, params, ablation }
+    }
+
+    /// One step: joint angles, targets and velocities in; per joint the
+    /// (E, F) spikes out.
+    pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(bool, bool)> {
+        let p = self.params;
+        let previous: Vec<[bool; 7]> = self.joints.iter().map(|j| j.spikes).collect();
+        let mut out = Vec::with_capacity(self.joints.len());
+        for (k, j) in self.joints.iter_mut().enumerate() {
+            let s = previous[k];
+            let (err, vel) = (theta[k] - target[k], velocity[k]);
+            // Eq. 3: facilitation from last step's ePPC spikes; Eq. 4: inhibition from PSI.
+            for (side, spiked) in [(0, s[1]), (1, s[0])] {
+                j.fac[side] = (j.fac[side] * p.d_fac + p.u_fac * f64::from(u8::from(spiked))).min(1.0);
+            }
+            j.p = j.p * p.d_psi + p.u_psi * f64::from(u8::from(s[6]));
+            let g = if self.ablation.psi { 1.0 } else { (p.g_max - j.p).max(0.0) };
+            let fac = if self.ablation.facilitation { [1.0; 2] } else { j.fac };
+            let w = |spiked: bool, weight: f64| if spiked { weight } else { 0.0 };
+            // Coupling: last step's leading motor spikes reach this joint's motor neurons.
+            let (mut to_e, mut to_f) = (0.0, 0.0);
+            for &(lead, sub) in &self.coupling {
+                if sub == k {
+                    to_e += w(previous[lead][4], p.w_coupling);
+                    to_f += w(previous[lead][5], p.w_coupling);
+                }
+            }
+            let spikes = [
+                j.eppc_pos.step(p.error_gain * err),
+                j.eppc_neg.step(-p.error_gain * err),
+                j.dppc_pos.step(p.velocity_gain * vel),
+                j.dppc_neg.step(-p.velocity_gain * vel),
+                // E: ePPC⁻ (facilitated, inhibited) and dPPC⁻; F: ePPC⁺ and dPPC⁺.
+                j.e.step(w(s[1], p.w_motor * fac[0] * g) + w(s[3], p.w_brake) + to_e),
+                j.f.step(w(s[0], p.w_motor * fac[1] * g) + w(s[2], p.w_brake) + to_f),
+                j.psi.step(w(s[0], p.w_psi) + w(s[1], p.w_psi)),
+            ];
+            j.spikes = spikes;
+            out.push((spikes[4], spikes[5]));
+        }
+        out
+    }
+
+    /// The facilitation and inhibition factors of joint `k` (f_E, f_F, g).
+    pub fn adaptation(&self, k: usize) -> (f64, f64, f64) {
+        let j = &self.joints[k];
+        (j.fac[0], j.fac[1], (self.params.g_max - j.p).max(0.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_threshold_is_tested_on_the_previous_voltage() {
+        // Eq. 2: v reaches V_th at step 2 and the spike comes at step 3.
+        let mut n = Lif::new(0.0, 1.0, 1.0);
+        assert!(!n.step(0.5)); // v = 0.5
+        assert!(!n.step(0.5)); // v = 1.0
+        assert!(n.step(0.5)); // v(t−1) ≥ V_th: spike, v = 0
+        assert_eq!(n.v, 0.0);
+    }
+
+    #[test]
+    fn facilitation_builds_up_and_inhibition_follows_the_error() {
+        let mut net = CpuNetwork::jaco(CpuParams::default(), Ablation::default());
+        let (theta, target, vel) = ([0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
+        let mut e_spikes = 0;
+        for _ in 0..300 {
+            e_spikes += net.step(&theta, &target, &vel)[0].0 as u32;
+        }
+        let (f_e, f_f, g) = net.adaptation(0);
+        assert!(f_e > 0.1 && f_f == 0.0, "only the extensor side facilitates: {f_e} {f_f}");
+        assert!(g < 1.0, "PSI fired with the error");
+        assert!(e_spikes > 0);
+        // Joints without error stay silent.
+        assert_eq!(net.adaptation(3), (0.0, 0.0, 1.0));
+    }
+
+    #[test]
+    fn ablations_fix_the_factors() {
+        let target = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let count = |ablation| {
+            let mut net = CpuNetwork::jaco(CpuParams::default(), ablation);
+            (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0 as u32).sum::<u32>()
+        };
+        let full = count(Ablation::default());
+        let no_fac = count(Ablation { psi: true, facilitation: true });
+        assert!(no_fac > full, "without facilitation the extensor starts at once: {no_fac} vs {full}");
+    }
+}
