@@ -93,8 +93,10 @@ pub struct Trajectory {
     pub ee: Vec<[f64; 3]>,
     /// Commanded joint angles (the SNN's θ_cmd; the target for PID), rad.
     pub command: Vec<Vec<f64>>,
-    /// The joint targets, rad.
+    /// The first joint target, rad (the step the metrics measure).
     pub target: Vec<f64>,
+    /// The joint target in force at each sample, rad.
+    pub target_now: Vec<Vec<f64>>,
     /// (step, probe, count) for every nonzero spike count.
     pub spikes: Vec<(u32, usize, u32)>,
     /// Spike-probe names, in probe order.
@@ -103,6 +105,20 @@ pub struct Trajectory {
     pub chip_latency_ps: u64,
     /// Modelled chip energy over the run, fJ.
     pub chip_energy_fj: u64,
+}
+
+/// Joint targets that take effect at given times (the first at t = 0).
+pub type Schedule = Vec<(f64, [f64; 6])>;
+
+/// The target in force at time `t`.
+fn target_at(schedule: &[(f64, [f64; 6])], t: f64) -> [f64; 6] {
+    schedule
+        .iter()
+        .rev()
+        .find(|(from, _)| *from <= t + 1e-12)
+        .or(schedule.first())
+        .map(|s| s.1)
+        .expect("a schedule has a target")
 }
 
 /// A closed-loop Jaco2 run from `start` towards joint targets `target`.
@@ -114,9 +130,25 @@ pub fn run_jaco(
     link: Option<&mut dyn Link>,
     snn: Option<(&chip::Image, SnnSettings)>,
 ) -> Result<Trajectory, HostError> {
+    run_jaco_schedule(controller, start, &[(0.0, target)], duration_s, link, snn, &mut |_| {})
+}
+
+/// A closed-loop Jaco2 run through a schedule of joint targets; targets
+/// arrive at their times whether or not the previous movement has finished
+/// (paper §Results). Step-response metrics use the first target.
+pub fn run_jaco_schedule(
+    controller: ControllerKind,
+    start: [f64; 6],
+    schedule: &[(f64, [f64; 6])],
+    duration_s: f64,
+    mut link: Option<&mut dyn Link>,
+    snn: Option<(&chip::Image, SnnSettings)>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory, HostError> {
     let arm = arms::jaco2();
     let steps = (duration_s / arm.timestep).round() as usize;
-    let goal = SVector::from(target);
+    let target = target_at(schedule, 0.0);
+    let goal_at = |t: f64| SVector::from(target_at(schedule, t));
     let mut s = State::at_rest(SVector::from(start));
     let mut rec = Trajectory {
         t: Vec::with_capacity(steps + 1),
@@ -125,13 +157,18 @@ pub fn run_jaco(
         ee: Vec::new(),
         command: Vec::new(),
         target: target.to_vec(),
+        target_now: Vec::new(),
         spikes: Vec::new(),
         probes: Vec::new(),
         chip_latency_ps: 0,
         chip_energy_fj: 0,
     };
-    let record = |rec: &mut Trajectory, s: &State<6>, cmd: &SVector<f64, 6>| {
+    let mut record = |rec: &mut Trajectory, s: &State<6>, cmd: &SVector<f64, 6>| {
+        if rec.t.len() % 100 == 0 {
+            progress(s.t);
+        }
         let ee: Vector3<f64> = arm.ee_pos(&s.q);
+        rec.target_now.push(target_at(schedule, s.t).to_vec());
         rec.t.push(s.t);
         rec.q.push(s.q.iter().copied().collect());
         rec.qd.push(s.qd.iter().copied().collect());
@@ -141,9 +178,10 @@ pub fn run_jaco(
     match controller {
         ControllerKind::Pid => {
             let mut osc = Osc::new(OscConfig::paper());
-            let x_d = arm.ee_pos(&goal);
-            record(&mut rec, &s, &goal);
+            record(&mut rec, &s, &goal_at(0.0));
             for _ in 0..steps {
+                let goal = goal_at(s.t);
+                let x_d = arm.ee_pos(&goal);
                 let u = osc.generate(&arm, &s.q, &s.qd, &x_d, None, None);
                 arm.step(&mut s, &u);
                 record(&mut rec, &s, &goal);
@@ -161,9 +199,10 @@ pub fn run_jaco(
             rec.probes = (1..=6).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect();
             record(&mut rec, &s, &cmd);
             for step in 0..steps {
+                let goal: Vec<f64> = goal_at(s.t).iter().copied().collect();
                 let theta: Vec<f64> = s.q.iter().copied().collect();
                 let vel: Vec<f64> = (0..6).map(|j| windows[j].push(s.q[j])).collect();
-                for (j, (e, f)) in net.step(&theta, &target, &vel).into_iter().enumerate() {
+                for (j, (e, f)) in net.step(&theta, &goal, &vel).into_iter().enumerate() {
                     cmd[j] += cfg.angle_step_rad * (f64::from(u8::from(e)) - f64::from(u8::from(f)));
                     for (k, spiked) in [(2 * j, e), (2 * j + 1, f)] {
                         if spiked {
@@ -179,7 +218,7 @@ pub fn run_jaco(
         }
         ControllerKind::SnnChip => {
             let (image, cfg) = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled image".into()))?;
-            let link = link.ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
+            let link = link.take().ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
             let ports: Vec<JointPorts> = (1..=6)
                 .map(|j| joint_ports(image, &format!("j{j}.")))
                 .collect::<Result<_, _>>()
@@ -193,6 +232,7 @@ pub fn run_jaco(
             let mut cmd = s.q;
             record(&mut rec, &s, &cmd);
             for step in 0..steps {
+                let goal = goal_at(s.t);
                 let mut entries = Vec::with_capacity(24);
                 for (j, p) in ports.iter().enumerate() {
                     let v = windows[j].push(s.q[j]);
@@ -257,7 +297,7 @@ pub struct Metrics {
     pub joints: Vec<StepResponse>,
     /// Per joint, settling in the paper's 20 % band (its Table I reading).
     pub joints_paper_band: Vec<StepResponse>,
-    /// Final joint errors, rad.
+    /// Final joint errors against the target in force at the end, rad.
     pub final_error_rad: Vec<f64>,
     /// End-effector smoothness.
     pub end_effector: Smoothness,
@@ -278,7 +318,12 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
     Metrics {
         joints: (0..n).map(|j| joint(j, 0.02)).collect(),
         joints_paper_band: (0..n).map(|j| joint(j, 0.2)).collect(),
-        final_error_rad: (0..n).map(|j| rec.q.last().map_or(0.0, |q| q[j] - rec.target[j])).collect(),
+        final_error_rad: (0..n)
+            .map(|j| match (rec.q.last(), rec.target_now.last()) {
+                (Some(q), Some(t)) => q[j] - t[j],
+                _ => 0.0,
+            })
+            .collect(),
         end_effector: smoothness(&rec.ee, dt),
         chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
         chip_latency_per_step_us: rec.chip_latency_ps as f64 / 1e6 / steps,
@@ -303,7 +348,7 @@ pub fn write_outputs(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), Ho
     writeln!(f, "{}", header.join(",")).map_err(io_err(&path))?;
     for i in 0..rec.t.len() {
         let mut row = vec![format!("{:.6}", rec.t[i])];
-        for v in rec.q[i].iter().chain(&rec.qd[i]).chain(&rec.command[i]).chain(&rec.target) {
+        for v in rec.q[i].iter().chain(&rec.qd[i]).chain(&rec.command[i]).chain(&rec.target_now[i]) {
             row.push(format!("{v:.9}"));
         }
         row.extend(rec.ee[i].iter().map(|v| format!("{v:.9}")));

@@ -61,3 +61,66 @@ fn host_plant_replays_torques_open_loop() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("tau.csv:2: 1 torques; this arm has 2 joints"));
 }
+
+#[test]
+fn host_run_follows_a_schedule_and_end_effector_targets() {
+    let dir = Scratch::new("schedule");
+    let file = dir.path("targets.csv");
+    std::fs::write(&file, "t,q1,q2,q3,q4,q5,q6\n0,2.3,3.14,1.57,4.71,0,3.04\n0.5,2.0,3.14,1.57,4.71,0,3.04\n").unwrap();
+    let out = dir.path("a");
+    let o = Command::new(bin("host"))
+        .args([
+            "run",
+            "--controller",
+            "pid",
+            "--targets-file",
+            file.to_str().unwrap(),
+            "--duration",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header: Vec<&str> = traj.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "target1").unwrap();
+    let rows: Vec<Vec<&str>> = traj.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert!(rows[10][col].starts_with("2.3"), "the first target at t = 0.01");
+    assert!(rows[900][col].starts_with("2.0"), "the second from t = 0.5");
+    // An unreachable end-effector target is refused with the IK's residual.
+    let o = Command::new(bin("host"))
+        .args(["run", "--ee-target", "3,0,0", "--out", dir.path("b").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("IK did not converge"));
+    // Random targets are reproducible from their seed.
+    let runs: Vec<String> = (0..2)
+        .map(|i| {
+            let out = dir.path(&format!("r{i}"));
+            let o = Command::new(bin("host"))
+                .args([
+                    "run",
+                    "--controller",
+                    "pid",
+                    "--random",
+                    "2",
+                    "--interval",
+                    "0.3",
+                    "--seed",
+                    "7",
+                    "--duration",
+                    "0.6",
+                    "--out",
+                    out.to_str().unwrap(),
+                ])
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            std::fs::read_to_string(out.join("trajectory.csv")).unwrap()
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1]);
+}
