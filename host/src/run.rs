@@ -164,7 +164,7 @@ pub fn run_jaco_schedule(
         chip_energy_fj: 0,
     };
     let mut record = |rec: &mut Trajectory, s: &State<6>, cmd: &SVector<f64, 6>| {
-        if rec.t.len() % 100 == 0 {
+        if rec.t.len().is_multiple_of(100) {
             progress(s.t);
         }
         let ee: Vector3<f64> = arm.ee_pos(&s.q);
