@@ -305,6 +305,10 @@ pub struct Metrics {
     pub chip_energy_per_step_nj: f64,
     /// Modelled chip time per control step, µs.
     pub chip_latency_per_step_us: f64,
+    /// Modelled chip energy over the whole movement (the run), µJ.
+    pub chip_energy_per_movement_uj: f64,
+    /// Modelled chip time over the whole movement, ms.
+    pub chip_latency_per_movement_ms: f64,
 }
 
 /// The metrics of a run.
@@ -327,6 +331,8 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
         end_effector: smoothness(&rec.ee, dt),
         chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
         chip_latency_per_step_us: rec.chip_latency_ps as f64 / 1e6 / steps,
+        chip_energy_per_movement_uj: rec.chip_energy_fj as f64 / 1e9,
+        chip_latency_per_movement_ms: rec.chip_latency_ps as f64 / 1e9,
     }
 }
 
