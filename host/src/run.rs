@@ -52,6 +52,22 @@ pub enum ControllerKind {
     SnnCpu(crate::snn_cpu::Ablation),
 }
 
+impl ControllerKind {
+    /// The controller's name on the command line, with its ablations.
+    pub fn name(&self) -> String {
+        match self {
+            ControllerKind::SnnChip => "snn-chip".into(),
+            ControllerKind::Pid => "pid".into(),
+            ControllerKind::SnnCpu(a) => match (a.psi, a.facilitation) {
+                (false, false) => "snn-cpu".into(),
+                (true, false) => "snn-cpu without PSI".into(),
+                (false, true) => "snn-cpu without facilitation".into(),
+                (true, true) => "snn-cpu without PSI and facilitation".into(),
+            },
+        }
+    }
+}
+
 /// Settings of the spiking controller's host side.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SnnSettings {
@@ -108,10 +124,10 @@ pub struct Trajectory {
 }
 
 /// Joint targets that take effect at given times (the first at t = 0).
-pub type Schedule = Vec<(f64, [f64; 6])>;
+pub type Schedule<const N: usize = 6> = Vec<(f64, [f64; N])>;
 
 /// The target in force at time `t`.
-fn target_at(schedule: &[(f64, [f64; 6])], t: f64) -> [f64; 6] {
+fn target_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> [f64; N] {
     schedule
         .iter()
         .rev()
@@ -119,6 +135,106 @@ fn target_at(schedule: &[(f64, [f64; 6])], t: f64) -> [f64; 6] {
         .or(schedule.first())
         .map(|s| s.1)
         .expect("a schedule has a target")
+}
+
+/// How motor spikes move an arm (paper §II-C).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Actuation<const N: usize> {
+    /// Each E/F spike moves the joint's commanded angle by the settings'
+    /// angle step; a joint-space controller tracks the commanded angles (Jaco).
+    Angle,
+    /// Each E/F spike is a torque impulse of this size per joint, N·m over
+    /// one plant step, calibrated to move the joint by the angle step (Reacher).
+    Torque(#[serde(with = "serde_arrays")] [f64; N]),
+}
+
+mod serde_arrays {
+    pub fn serialize<S: serde::Serializer, const N: usize>(a: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&a[..], s)
+    }
+}
+
+/// Per plant step: from (step, q, goal, velocity) to the (E, F) spike counts
+/// of each joint, recording spikes and chip costs as it goes.
+type MotorFn<'a, const N: usize> = Box<
+    dyn FnMut(usize, &SVector<f64, N>, &SVector<f64, N>, &[f64], &mut Trajectory) -> Result<Vec<(u32, u32)>, HostError>
+        + 'a,
+>;
+
+/// One arm as the controllers see it.
+#[derive(Debug, Clone)]
+pub struct ArmSetup<const N: usize> {
+    /// The plant.
+    pub arm: plant::Arm<N>,
+    /// Per joint, the prefix of its controller's ports in the image (`"j1."`).
+    pub prefixes: [String; N],
+    /// (leading, subordinate) joint pairs of the CPU network's coupling.
+    pub coupling: Vec<(usize, usize)>,
+    /// The OSC baseline's settings for this arm.
+    pub osc: OscConfig,
+    /// How spikes move the arm.
+    pub actuation: Actuation<N>,
+    /// SNN timesteps (1 ms each) per plant step.
+    pub snn_steps_per_plant_step: u32,
+}
+
+/// Jaco2: joint 1 leads 2, joints 1 and 2 lead 3–6; angle increments; one
+/// SNN step per 1 ms plant step.
+pub fn jaco_setup() -> ArmSetup<6> {
+    let mut coupling = vec![(0, 1)];
+    for lead in 0..2 {
+        coupling.extend((2..6).map(|sub| (lead, sub)));
+    }
+    ArmSetup {
+        arm: arms::jaco2(),
+        prefixes: std::array::from_fn(|j| format!("j{}.", j + 1)),
+        coupling,
+        osc: OscConfig::paper(),
+        actuation: Actuation::Angle,
+        snn_steps_per_plant_step: 1,
+    }
+}
+
+/// Reacher: the shoulder leads the elbow; torque increments of `per_spike_nm`;
+/// ten SNN steps per 10 ms plant step (paper NOTES); the OSC controls x, y.
+pub fn reacher_setup(per_spike_nm: [f64; 2]) -> ArmSetup<2> {
+    ArmSetup {
+        arm: arms::reacher(),
+        prefixes: ["shoulder.".into(), "elbow.".into()],
+        coupling: vec![(0, 1)],
+        osc: OscConfig { ctrlr_dof: [true, true, false, false, false, false], ..OscConfig::paper() },
+        actuation: Actuation::Torque(per_spike_nm),
+        snn_steps_per_plant_step: 10,
+    }
+}
+
+/// The paper's Reacher calibration: per joint, the torque impulse (held for
+/// one plant step from rest) after which the arm comes to rest `step_rad`
+/// further on, found by bisection on the real plant.
+pub fn calibrate_reacher(step_rad: f64) -> [f64; 2] {
+    let arm = arms::reacher();
+    let moved = |joint: usize, tau: f64| {
+        let mut s = State::at_rest(SVector::from([0.0, 0.0]));
+        let mut u = SVector::<f64, 2>::zeros();
+        u[joint] = tau;
+        arm.step(&mut s, &u);
+        for _ in 0..500 {
+            arm.step(&mut s, &SVector::zeros());
+        }
+        s.q[joint]
+    };
+    std::array::from_fn(|joint| {
+        let (mut lo, mut hi) = (0.0, 200.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if moved(joint, mid) < step_rad {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    })
 }
 
 /// A closed-loop Jaco2 run from `start` towards joint targets `target`.
@@ -130,25 +246,27 @@ pub fn run_jaco(
     link: Option<&mut dyn Link>,
     snn: Option<(&chip::Image, SnnSettings)>,
 ) -> Result<Trajectory, HostError> {
-    run_jaco_schedule(controller, start, &[(0.0, target)], duration_s, link, snn, &mut |_| {})
+    run_schedule(&jaco_setup(), controller, start, &[(0.0, target)], duration_s, link, snn, &mut |_| {})
 }
 
-/// A closed-loop Jaco2 run through a schedule of joint targets; targets
-/// arrive at their times whether or not the previous movement has finished
-/// (paper §Results). Step-response metrics use the first target.
-pub fn run_jaco_schedule(
+/// A closed-loop run of `setup`'s arm through a schedule of joint targets;
+/// targets arrive at their times whether or not the previous movement has
+/// finished (paper §Results). Step-response metrics use the first target.
+#[allow(clippy::too_many_arguments)]
+pub fn run_schedule<const N: usize>(
+    setup: &ArmSetup<N>,
     controller: ControllerKind,
-    start: [f64; 6],
-    schedule: &[(f64, [f64; 6])],
+    start: [f64; N],
+    schedule: &[(f64, [f64; N])],
     duration_s: f64,
     mut link: Option<&mut dyn Link>,
     snn: Option<(&chip::Image, SnnSettings)>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory, HostError> {
-    let arm = arms::jaco2();
+    let arm = &setup.arm;
     let steps = (duration_s / arm.timestep).round() as usize;
     let target = target_at(schedule, 0.0);
-    let goal_at = |t: f64| SVector::from(target_at(schedule, t));
+    let goal_at = |t: f64| SVector::<f64, N>::from(target_at(schedule, t));
     let mut s = State::at_rest(SVector::from(start));
     let mut rec = Trajectory {
         t: Vec::with_capacity(steps + 1),
@@ -163,7 +281,7 @@ pub fn run_jaco_schedule(
         chip_latency_ps: 0,
         chip_energy_fj: 0,
     };
-    let mut record = |rec: &mut Trajectory, s: &State<6>, cmd: &SVector<f64, 6>| {
+    let mut record = |rec: &mut Trajectory, s: &State<N>, cmd: &SVector<f64, N>| {
         if rec.t.len().is_multiple_of(100) {
             progress(s.t);
         }
@@ -175,70 +293,71 @@ pub fn run_jaco_schedule(
         rec.ee.push([ee.x, ee.y, ee.z]);
         rec.command.push(cmd.iter().copied().collect());
     };
-    match controller {
-        ControllerKind::Pid => {
-            let mut osc = Osc::new(OscConfig::paper());
-            record(&mut rec, &s, &goal_at(0.0));
-            for _ in 0..steps {
-                let goal = goal_at(s.t);
-                let x_d = arm.ee_pos(&goal);
-                let u = osc.generate(&arm, &s.q, &s.qd, &x_d, None, None);
-                arm.step(&mut s, &u);
-                record(&mut rec, &s, &goal);
-            }
+    if controller == ControllerKind::Pid {
+        let mut osc = Osc::new(setup.osc);
+        record(&mut rec, &s, &goal_at(0.0));
+        for _ in 0..steps {
+            let goal = goal_at(s.t);
+            let x_d = arm.ee_pos(&goal);
+            let u = osc.generate(arm, &s.q, &s.qd, &x_d, None, None);
+            arm.step(&mut s, &u);
+            record(&mut rec, &s, &goal);
         }
+        return Ok(rec);
+    }
+    let scale = snn.map_or(1.0, |(_, c)| c.encoding.scale);
+    let cfg = snn.map_or(SnnSettings::defaults(scale), |(_, c)| c);
+    let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
+    let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
+    // The commanded angles' own rate, fed forward so that tracking does not lag a ramp.
+    let mut cmd_rate: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
+    let mut cmd = s.q;
+    let snn_steps = setup.snn_steps_per_plant_step;
+    // Per plant step: (E, F) spike counts per joint.
+    let mut motor: MotorFn<N> = match controller {
+        ControllerKind::Pid => unreachable!("handled above"),
         ControllerKind::SnnCpu(ablation) => {
-            let scale = snn.map_or(1.0, |(_, c)| c.encoding.scale);
-            let cfg = snn.map_or(SnnSettings::defaults(scale), |(_, c)| c);
-            let mut net = crate::snn_cpu::CpuNetwork::jaco(crate::snn_cpu::CpuParams::default(), ablation);
-            let mut windows: Vec<VelocityWindow> =
-                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
-            let mut cmd_rate: Vec<VelocityWindow> =
-                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
-            let mut cmd = s.q;
-            rec.probes = (1..=6).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect();
-            record(&mut rec, &s, &cmd);
-            for step in 0..steps {
-                let goal: Vec<f64> = goal_at(s.t).iter().copied().collect();
-                let theta: Vec<f64> = s.q.iter().copied().collect();
-                let vel: Vec<f64> = (0..6).map(|j| windows[j].push(s.q[j])).collect();
-                for (j, (e, f)) in net.step(&theta, &goal, &vel).into_iter().enumerate() {
-                    cmd[j] += cfg.angle_step_rad * (f64::from(u8::from(e)) - f64::from(u8::from(f)));
-                    for (k, spiked) in [(2 * j, e), (2 * j + 1, f)] {
-                        if spiked {
-                            rec.spikes.push((step as u32 + 1, k, 1));
+            let mut net = crate::snn_cpu::CpuNetwork::new(
+                N,
+                setup.coupling.clone(),
+                crate::snn_cpu::CpuParams::default(),
+                ablation,
+            );
+            rec.probes = setup.prefixes.iter().flat_map(|p| [format!("{p}e"), format!("{p}f")]).collect();
+            Box::new(move |step, q, goal, vel, rec| {
+                let (theta, goal): (Vec<f64>, Vec<f64>) = (q.iter().copied().collect(), goal.iter().copied().collect());
+                let mut counts = vec![(0u32, 0u32); N];
+                for k in 0..snn_steps {
+                    for (j, (e, f)) in net.step(&theta, &goal, vel).into_iter().enumerate() {
+                        counts[j].0 += u32::from(e);
+                        counts[j].1 += u32::from(f);
+                        let t = step as u32 * snn_steps + k + 1;
+                        for (probe, spiked) in [(2 * j, e), (2 * j + 1, f)] {
+                            if spiked {
+                                rec.spikes.push((t, probe, 1));
+                            }
                         }
                     }
                 }
-                let cmd_v = SVector::<f64, 6>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
-                let u = joint_control(&arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv);
-                arm.step(&mut s, &u);
-                record(&mut rec, &s, &cmd);
-            }
+                Ok(counts)
+            })
         }
         ControllerKind::SnnChip => {
-            let (image, cfg) = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled image".into()))?;
+            let (image, _) = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled image".into()))?;
             let link = link.take().ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
-            let ports: Vec<JointPorts> = (1..=6)
-                .map(|j| joint_ports(image, &format!("j{j}.")))
+            let ports: Vec<JointPorts> = setup
+                .prefixes
+                .iter()
+                .map(|p| joint_ports(image, p))
                 .collect::<Result<_, _>>()
                 .map_err(HostError::Ports)?;
             rec.probes = image.spike_probes.iter().map(|p| p.name.clone()).collect();
-            let mut windows: Vec<VelocityWindow> =
-                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
-            // The commanded angles' own rate, fed forward so that tracking does not lag a ramp.
-            let mut cmd_rate: Vec<VelocityWindow> =
-                (0..6).map(|_| VelocityWindow::new(cfg.velocity_window_steps, arm.timestep)).collect();
-            let mut cmd = s.q;
-            record(&mut rec, &s, &cmd);
-            for step in 0..steps {
-                let goal = goal_at(s.t);
-                let mut entries = Vec::with_capacity(24);
+            Box::new(move |step, q, goal, vel, rec| {
+                let mut entries = Vec::with_capacity(4 * N);
                 for (j, p) in ports.iter().enumerate() {
-                    let v = windows[j].push(s.q[j]);
-                    entries.extend(cfg.encoding.joint(p, s.q[j], goal[j], v));
+                    entries.extend(cfg.encoding.joint(p, q[j], goal[j], vel[j]));
                 }
-                let reply = link.exchange(&BiasFrame::new(step as u32, 1, &entries))?;
+                let reply = link.exchange(&BiasFrame::new(step as u32, snn_steps, &entries))?;
                 rec.chip_latency_ps += reply.latency_ps;
                 rec.chip_energy_fj += reply.energy_fj;
                 let counts = reply.counts();
@@ -247,47 +366,83 @@ pub fn run_jaco_schedule(
                         rec.spikes.push((reply.time_step, k, n));
                     }
                 }
-                for (j, p) in ports.iter().enumerate() {
-                    let (e, f) = (counts.get(p.e).copied().unwrap_or(0), counts.get(p.f).copied().unwrap_or(0));
+                Ok(ports
+                    .iter()
+                    .map(|p| (counts.get(p.e).copied().unwrap_or(0), counts.get(p.f).copied().unwrap_or(0)))
+                    .collect())
+            })
+        }
+    };
+    record(&mut rec, &s, &cmd);
+    for step in 0..steps {
+        let goal = goal_at(s.t);
+        let vel: Vec<f64> = (0..N).map(|j| windows[j].push(s.q[j])).collect();
+        let counts = motor(step, &s.q, &goal, &vel, &mut rec)?;
+        let u = match setup.actuation {
+            Actuation::Angle => {
+                for (j, &(e, f)) in counts.iter().enumerate() {
                     cmd[j] += cfg.angle_step_rad * (e as f64 - f as f64);
                 }
-                let cmd_v = SVector::<f64, 6>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
-                let u = joint_control(&arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv);
-                arm.step(&mut s, &u);
-                record(&mut rec, &s, &cmd);
+                let cmd_v = SVector::<f64, N>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
+                joint_control(arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv)
             }
+            Actuation::Torque(per_spike) => {
+                SVector::<f64, N>::from_fn(|j, _| per_spike[j] * (counts[j].0 as f64 - counts[j].1 as f64))
+            }
+        };
+        arm.step(&mut s, &u);
+        if let Actuation::Torque(_) = setup.actuation {
+            cmd = s.q; // no commanded angle: record where the joint is
         }
+        record(&mut rec, &s, &cmd);
     }
     Ok(rec)
 }
 
+/// Compiles a shipped controller netlist (`jaco`, `reacher`, `one_joint`).
+pub fn compile_controller(name: &str) -> Result<(chip::Image, SnnSettings), HostError> {
+    let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join(format!("{name}.toml")))?;
+    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale)))
+}
+
 /// Compiles the shipped Jaco netlist.
 pub fn compile_jaco() -> Result<(chip::Image, SnnSettings), HostError> {
-    let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join("jaco.toml"))?;
-    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale)))
+    compile_controller("jaco")
+}
+
+/// A compiled controller behind an embedded link (timing on).
+pub fn embedded(image: &chip::Image) -> Result<EmbeddedLink, HostError> {
+    let mut link = EmbeddedLink::new(Chip::new(image, &SnipRegistry::builtin())?)?;
+    link.set_timing(Some(&chip::timing::DAVIES_2018));
+    Ok(link)
 }
 
 /// The compiled Jaco controller behind an embedded link (timing on).
 pub fn embedded_jaco() -> Result<(chip::Image, SnnSettings, EmbeddedLink), HostError> {
     let (image, settings) = compile_jaco()?;
-    let mut link = EmbeddedLink::new(Chip::new(&image, &SnipRegistry::builtin())?)?;
-    link.set_timing(Some(&chip::timing::DAVIES_2018));
+    let link = embedded(&image)?;
     Ok((image, settings, link))
 }
 
-/// The compiled Jaco controller on the `chipemu serve` of `board`: the image
-/// is saved to `image_path` and loaded by the server, then reset.
+/// The compiled Jaco controller on the `chipemu serve` of `board`.
 pub fn ipc_jaco(
     board: &str,
     image_path: &Path,
 ) -> Result<(chip::Image, SnnSettings, chip::link::ipc::IpcLink), HostError> {
     let (image, settings) = compile_jaco()?;
+    let link = ipc(board, &image, image_path)?;
+    Ok((image, settings, link))
+}
+
+/// `image` on the `chipemu serve` of `board`: saved to `image_path`, loaded
+/// by the server, then reset.
+pub fn ipc(board: &str, image: &chip::Image, image_path: &Path) -> Result<chip::link::ipc::IpcLink, HostError> {
     image.save(image_path)?;
     let mut link = chip::link::ipc::IpcLink::connect(board)?;
     let path = image_path.canonicalize().map_err(io_err(image_path))?;
     link.load(&path.display().to_string())?;
     link.reset()?;
-    Ok((image, settings, link))
+    Ok(link)
 }
 
 /// Per-joint step responses and end-effector smoothness of a run.

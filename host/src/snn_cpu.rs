@@ -147,13 +147,18 @@ pub struct CpuNetwork {
 }
 
 impl CpuNetwork {
+    /// `n` joints with the given (leading, subordinate) coupling.
+    pub fn new(n: usize, coupling: Vec<(usize, usize)>, params: CpuParams, ablation: Ablation) -> Self {
+        CpuNetwork { joints: (0..n).map(|_| Joint::new()).collect(), coupling, params, ablation }
+    }
+
     /// Jaco's network: joint 1 leads joint 2, joints 1 and 2 lead 3–6.
     pub fn jaco(params: CpuParams, ablation: Ablation) -> Self {
         let mut coupling = vec![(0, 1)];
         for lead in 0..2 {
             coupling.extend((2..6).map(|sub| (lead, sub)));
         }
-        CpuNetwork { joints: (0..6).map(|_| Joint::new()).collect(), coupling, params, ablation }
+        CpuNetwork::new(6, coupling, params, ablation)
     }
 
     /// One step: joint angles, targets and velocities in; per joint the

@@ -68,3 +68,35 @@ fn snn_cpu_reaches_the_target_and_facilitation_slows_the_start() {
     let (r_full, r_bare) = (full.joints[0].rise_time_s.unwrap(), bare.joints[0].rise_time_s.unwrap());
     assert!(r_bare < r_full, "without facilitation and PSI the movement starts sooner: {r_bare} vs {r_full}");
 }
+
+#[test]
+fn reacher_calibration_and_torque_increments() {
+    use host::run::{calibrate_reacher, compile_controller, embedded, reacher_setup, run_schedule};
+    // The paper's calibration: the torque impulse that moves a joint by the
+    // angle step. Armature dominates and damping is 1 N·m·s, so it is close
+    // to Δθ · b / dt = 0.002 · 1 / 0.01 = 0.2 N·m.
+    let per_spike = calibrate_reacher(0.002);
+    for tau in per_spike {
+        assert!((tau - 0.2).abs() < 0.01, "{tau}");
+    }
+    let setup = reacher_setup(per_spike);
+    let (image, cfg) = compile_controller("reacher").unwrap();
+    let mut link = embedded(&image).unwrap();
+    let rec = run_schedule(
+        &setup,
+        ControllerKind::SnnChip,
+        [0.0, 0.0],
+        &[(0.0, [0.5, 0.0])],
+        3.0,
+        Some(&mut link),
+        Some((&image, cfg)),
+        &mut |_| {},
+    )
+    .unwrap();
+    let q1: Vec<f64> = rec.q.iter().map(|q| q[0]).collect();
+    // The untuned defaults reach the target and overshoot it (to about
+    // 0.7 rad); issue 6 tunes the braking. Here: the loop drives the joint.
+    assert!(q1.iter().any(|&q| (q - 0.5).abs() < 0.05), "the shoulder reached its target");
+    assert!(q1.iter().all(|&q| q < 1.0), "and stayed near it");
+    assert_eq!(rec.t.len(), 301, "10 ms plant steps");
+}

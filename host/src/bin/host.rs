@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
-use host::run::{embedded_jaco, ipc_jaco, metrics, run_jaco_schedule, write_outputs, ControllerKind, Schedule};
+use host::run::{metrics, run_schedule, write_outputs, ControllerKind, Schedule};
 
 #[derive(Parser)]
 #[command(name = "host", version, about = "Drive a simulated arm with a controller on the emulated chip")]
@@ -117,8 +117,10 @@ enum ChipAt {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum ArmName {
-    /// abr_control's 6-joint Jaco2.
+    /// abr_control's 6-joint Jaco2 (angle increments, 1 ms plant step).
     Jaco,
+    /// Gym's 2-link Reacher (calibrated torque increments, 10 ms plant step).
+    Reacher,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -136,56 +138,119 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let (controller, schedule, duration, out, chip, board, ablation) = match cli.command {
-        Command::Run {
-            arm: ArmName::Jaco,
-            controller,
-            targets,
-            ee_target,
-            targets_file,
-            random,
-            interval,
-            seed,
-            duration,
-            out,
-            chip,
-            board,
-            ablate,
-        } => {
-            if !ablate.is_empty() && !matches!(controller, Controller::SnnCpu) {
-                bail!("--ablate applies to --controller snn-cpu (the chip has no PSI, and its facilitation is a compartment tree)");
-            }
-            let ablation = host::snn_cpu::Ablation {
-                psi: ablate.contains(&Mechanism::Psi),
-                facilitation: ablate.contains(&Mechanism::Facilitation),
-            };
-            let start = plant::arms::JACO_START;
-            let schedule = schedule(start, targets, ee_target, targets_file, random, interval, seed)?;
-            (controller, schedule, duration, out, chip, board, ablation)
-        }
-        Command::Bench { json, round_trips, seconds } => return bench(json, round_trips, seconds),
-        Command::Plant { arm, torques, out } => {
-            let n = match arm {
-                PlantArm::Jaco => {
-                    let rows = host::replay_cli::read_torques::<6>(&torques)?;
-                    host::replay_cli::replay_to_csv(&plant::arms::jaco2(), plant::arms::JACO_START, &rows, &out)?
-                }
-                PlantArm::Reacher => {
-                    let rows = host::replay_cli::read_torques::<2>(&torques)?;
-                    host::replay_cli::replay_to_csv(&plant::arms::reacher(), [0.0, 0.0], &rows, &out)?
-                }
-            };
-            eprintln!("host: wrote {n} states to {}", out.display());
-            return Ok(());
-        }
+    let Command::Run {
+        arm,
+        controller,
+        targets,
+        ee_target,
+        targets_file,
+        random,
+        interval,
+        seed,
+        duration,
+        out,
+        chip,
+        board,
+        ablate,
+    } = cli.command
+    else {
+        return match cli.command {
+            Command::Bench { json, round_trips, seconds } => bench(json, round_trips, seconds),
+            Command::Plant { arm, torques, out } => plant_replay(arm, torques, out),
+            Command::Run { .. } => unreachable!("matched above"),
+        };
     };
     if !(duration > 0.0 && duration.is_finite()) {
         bail!("--duration must be a positive number of seconds, not {duration}");
     }
-    let start = plant::arms::JACO_START;
+    if !ablate.is_empty() && !matches!(controller, Controller::SnnCpu) {
+        bail!("--ablate applies to --controller snn-cpu (the chip has no PSI, and its facilitation is a compartment tree)");
+    }
+    let ablation = host::snn_cpu::Ablation {
+        psi: ablate.contains(&Mechanism::Psi),
+        facilitation: ablate.contains(&Mechanism::Facilitation),
+    };
+    let kind = match controller {
+        Controller::Pid => ControllerKind::Pid,
+        Controller::SnnCpu => ControllerKind::SnnCpu(ablation),
+        Controller::SnnChip => ControllerKind::SnnChip,
+    };
+    let targets = Targets { joints: targets, ee: ee_target, file: targets_file, random, interval, seed };
+    let run = RunOpts { kind, duration, out: out.clone(), chip, board };
+    match arm {
+        ArmName::Jaco => {
+            let setup = host::run::jaco_setup();
+            let start = plant::arms::JACO_START;
+            let mut first = start;
+            first[0] += 0.5; // the paper's Table I movement
+            let ik = |x: [f64; 3], from: [f64; 6]| -> Result<[f64; 6]> {
+                let q = plant::ik::dls_ik(&setup.arm, &x.into(), &from.into(), &plant::ik::DlsConfig::default())
+                    .map_err(|e| anyhow::anyhow!("end-effector target ({:.3}, {:.3}, {:.3}): {e}", x[0], x[1], x[2]))?;
+                Ok(q.into())
+            };
+            let arm = setup.arm.clone();
+            let random_x = move |rng: &mut chip::networks::SplitMix| {
+                let pose: [f64; 6] = std::array::from_fn(|j| start[j] + 0.5 * unit(rng));
+                let x = arm.ee_pos(&pose.into());
+                [x.x, x.y, x.z]
+            };
+            let schedule = schedule(start, first, &targets, ik, random_x)?;
+            run_arm("jaco", &setup, start, &schedule, &run)
+        }
+        ArmName::Reacher => {
+            let setup = host::run::reacher_setup(host::run::calibrate_reacher(
+                host::run::SnnSettings::defaults(1.0).angle_step_rad,
+            ));
+            let start = [0.0, 0.0];
+            let first = [0.5, 0.0];
+            let ik = |x: [f64; 3], _from: [f64; 2]| -> Result<[f64; 2]> {
+                let sols =
+                    plant::ik::reacher_ik(x[0], x[1]).map_err(|e| anyhow::anyhow!("end-effector target: {e}"))?;
+                Ok([sols[0][0], sols[0][1]])
+            };
+            let random_x = |rng: &mut chip::networks::SplitMix| {
+                // Inside the reachable annulus, away from its edges.
+                let (r, a) = (0.06 + 0.12 * (0.5 + 0.5 * unit(rng)), std::f64::consts::PI * unit(rng));
+                [r * a.cos(), r * a.sin(), 0.01]
+            };
+            let schedule = schedule(start, first, &targets, ik, random_x)?;
+            run_arm("reacher", &setup, start, &schedule, &run)
+        }
+    }
+}
+
+/// A number in [−1, 1) from the seeded generator.
+fn unit(rng: &mut chip::networks::SplitMix) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+struct Targets {
+    joints: Option<Vec<f64>>,
+    ee: Option<Vec<f64>>,
+    file: Option<PathBuf>,
+    random: Option<usize>,
+    interval: f64,
+    seed: u64,
+}
+
+struct RunOpts {
+    kind: ControllerKind,
+    duration: f64,
+    out: PathBuf,
+    chip: ChipAt,
+    board: String,
+}
+
+fn run_arm<const N: usize>(
+    netlist: &str,
+    setup: &host::run::ArmSetup<N>,
+    start: [f64; N],
+    schedule: &Schedule<N>,
+    o: &RunOpts,
+) -> Result<()> {
     // A progress bar on runs longer than a second, when someone is watching.
-    let bar = (duration > 1.0 && std::io::stderr().is_terminal()).then(|| {
-        let bar = indicatif::ProgressBar::new((duration * 1000.0) as u64);
+    let bar = (o.duration > 1.0 && std::io::stderr().is_terminal()).then(|| {
+        let bar = indicatif::ProgressBar::new((o.duration * 1000.0) as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated, {elapsed} elapsed")
                 .expect("a valid template"),
@@ -197,43 +262,28 @@ fn run(cli: Cli) -> Result<()> {
             b.set_position((t * 1000.0) as u64);
         }
     };
-    let rec = match controller {
-        Controller::Pid => {
-            run_jaco_schedule(ControllerKind::Pid, start, &schedule, duration, None, None, &mut progress)?
+    let rec = match o.kind {
+        ControllerKind::Pid => run_schedule(setup, o.kind, start, schedule, o.duration, None, None, &mut progress)?,
+        ControllerKind::SnnCpu(_) => {
+            let (image, settings) = host::run::compile_controller(netlist)?;
+            run_schedule(setup, o.kind, start, schedule, o.duration, None, Some((&image, settings)), &mut progress)?
         }
-        Controller::SnnCpu => {
-            let (image, settings) = host::run::compile_jaco()?;
-            run_jaco_schedule(
-                ControllerKind::SnnCpu(ablation),
+        ControllerKind::SnnChip => {
+            let (image, settings) = host::run::compile_controller(netlist)?;
+            let mut link: Box<dyn chip::link::Link> = match o.chip {
+                ChipAt::Embedded => Box::new(host::run::embedded(&image)?),
+                ChipAt::Ipc => {
+                    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+                    Box::new(host::run::ipc(&o.board, &image, &o.out.join("controller.img"))?)
+                }
+            };
+            run_schedule(
+                setup,
+                o.kind,
                 start,
-                &schedule,
-                duration,
-                None,
-                Some((&image, settings)),
-                &mut progress,
-            )?
-        }
-        Controller::SnnChip if chip == ChipAt::Ipc => {
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let (image, settings, mut link) = ipc_jaco(&board, &out.join("controller.img"))?;
-            run_jaco_schedule(
-                ControllerKind::SnnChip,
-                start,
-                &schedule,
-                duration,
-                Some(&mut link),
-                Some((&image, settings)),
-                &mut progress,
-            )?
-        }
-        Controller::SnnChip => {
-            let (image, settings, mut link) = embedded_jaco()?;
-            run_jaco_schedule(
-                ControllerKind::SnnChip,
-                start,
-                &schedule,
-                duration,
-                Some(&mut link),
+                schedule,
+                o.duration,
+                Some(link.as_mut()),
                 Some((&image, settings)),
                 &mut progress,
             )?
@@ -242,21 +292,39 @@ fn run(cli: Cli) -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let m = metrics(&rec, plant::arms::jaco2().timestep);
-    write_outputs(&out, &rec, &m).with_context(|| format!("writing {}", out.display()))?;
+    let m = metrics(&rec, setup.arm.timestep);
+    write_outputs(&o.out, &rec, &m).with_context(|| format!("writing {}", o.out.display()))?;
+    if let host::run::Actuation::Torque(per_spike) = setup.actuation {
+        // The calibration the paper describes, kept with the run.
+        let path = o.out.join("calibration.json");
+        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": host::run::SnnSettings::defaults(1.0).angle_step_rad });
+        std::fs::write(&path, text.to_string()).with_context(|| format!("writing {}", path.display()))?;
+    }
     let worst = m.final_error_rad.iter().map(|e| e.abs()).fold(0.0, f64::max);
     eprintln!(
-        "host: {} s of Jaco2 under {}: largest final joint error {:.4} rad, peak end-effector jerk {:.2} m/s³; wrote {}",
-        duration,
-        match controller {
-            Controller::Pid => "pid",
-            Controller::SnnChip => "snn-chip",
-            Controller::SnnCpu => "snn-cpu",
-        },
+        "host: {} s of {} under {}: largest final joint error {:.4} rad, peak end-effector jerk {:.2} m/s³; wrote {}",
+        o.duration,
+        setup.arm.name,
+        o.kind.name(),
         worst,
         m.end_effector.peak_jerk,
-        out.display()
+        o.out.display()
     );
+    Ok(())
+}
+
+fn plant_replay(arm: PlantArm, torques: PathBuf, out: PathBuf) -> Result<()> {
+    let n = match arm {
+        PlantArm::Jaco => {
+            let rows = host::replay_cli::read_torques::<6>(&torques)?;
+            host::replay_cli::replay_to_csv(&plant::arms::jaco2(), plant::arms::JACO_START, &rows, &out)?
+        }
+        PlantArm::Reacher => {
+            let rows = host::replay_cli::read_torques::<2>(&torques)?;
+            host::replay_cli::replay_to_csv(&plant::arms::reacher(), [0.0, 0.0], &rows, &out)?
+        }
+    };
+    eprintln!("host: wrote {n} states to {}", out.display());
     Ok(())
 }
 
@@ -285,35 +353,33 @@ fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
     Ok(())
 }
 
-/// Turns the target options into a schedule of joint targets.
-fn schedule(
-    start: [f64; 6],
-    targets: Option<Vec<f64>>,
-    ee_target: Option<Vec<f64>>,
-    targets_file: Option<PathBuf>,
-    random: Option<usize>,
-    interval: f64,
-    seed: u64,
-) -> Result<Schedule> {
-    let arm = plant::arms::jaco2();
-    let ik = |x: [f64; 3], from: [f64; 6]| -> Result<[f64; 6]> {
-        let q = plant::ik::dls_ik(&arm, &x.into(), &from.into(), &plant::ik::DlsConfig::default())
-            .map_err(|e| anyhow::anyhow!("end-effector target ({:.3}, {:.3}, {:.3}): {e}", x[0], x[1], x[2]))?;
-        Ok(q.into())
-    };
-    if let Some(v) = targets {
-        let t: [f64; 6] = v
+/// Turns the target options into a schedule of joint targets: joint
+/// angles, an end-effector target through `ik`, a file of `t,θ…` rows, or
+/// `random` end-effector targets from `random_x` at fixed intervals.
+fn schedule<const N: usize>(
+    start: [f64; N],
+    default: [f64; N],
+    t: &Targets,
+    ik: impl Fn([f64; 3], [f64; N]) -> Result<[f64; N]>,
+    random_x: impl Fn(&mut chip::networks::SplitMix) -> [f64; 3],
+) -> Result<Schedule<N>> {
+    if let Some(v) = &t.joints {
+        let q: [f64; N] = v
+            .clone()
             .try_into()
-            .map_err(|v: Vec<f64>| anyhow::anyhow!("--targets needs 6 joint angles for Jaco, got {}", v.len()))?;
-        return Ok(vec![(0.0, t)]);
+            .map_err(|v: Vec<f64>| anyhow::anyhow!("--targets needs {N} joint angles for this arm, got {}", v.len()))?;
+        return Ok(vec![(0.0, q)]);
     }
-    if let Some(v) = ee_target {
-        let x: [f64; 3] =
-            v.try_into().map_err(|v: Vec<f64>| anyhow::anyhow!("--ee-target needs x,y,z, got {} numbers", v.len()))?;
+    if let Some(v) = &t.ee {
+        let x = match v[..] {
+            [x, y, z] => [x, y, z],
+            [x, y] => [x, y, 0.0],
+            _ => bail!("--ee-target needs x,y,z (or x,y for Reacher), got {} numbers", v.len()),
+        };
         return Ok(vec![(0.0, ik(x, start)?)]);
     }
-    if let Some(path) = targets_file {
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    if let Some(path) = &t.file {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
         let mut out = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
@@ -325,10 +391,10 @@ fn schedule(
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()
                 .with_context(|| format!("{}:{}: not a number", path.display(), i + 1))?;
-            let [t, q @ ..]: [f64; 7] = v.try_into().map_err(|v: Vec<f64>| {
-                anyhow::anyhow!("{}:{}: {} numbers; a row is t,θ1,…,θ6", path.display(), i + 1, v.len())
-            })?;
-            out.push((t, q));
+            if v.len() != N + 1 {
+                bail!("{}:{}: {} numbers; a row is t and {N} joint angles", path.display(), i + 1, v.len());
+            }
+            out.push((v[0], std::array::from_fn(|j| v[j + 1])));
         }
         if out.is_empty() {
             bail!("{}: no targets", path.display());
@@ -336,25 +402,18 @@ fn schedule(
         out.sort_by(|a, b| a.0.total_cmp(&b.0));
         return Ok(out);
     }
-    if let Some(n) = random {
-        if !(interval > 0.0 && interval.is_finite()) {
+    if let Some(n) = t.random {
+        if !(t.interval > 0.0 && t.interval.is_finite()) {
             bail!("--interval must be a positive number of seconds");
         }
-        // Reachable by construction: the end effector of a random pose near
-        // the start, then solved back from the previous target by IK.
-        let mut rng = chip::networks::SplitMix(seed);
-        let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+        let mut rng = chip::networks::SplitMix(t.seed);
         let (mut out, mut from) = (Vec::new(), start);
         for k in 0..n {
-            let pose: [f64; 6] = std::array::from_fn(|j| start[j] + 0.5 * unit());
-            let x = arm.ee_pos(&pose.into());
-            let q = ik([x.x, x.y, x.z], from)?;
-            out.push((k as f64 * interval, q));
+            let q = ik(random_x(&mut rng), from)?;
+            out.push((k as f64 * t.interval, q));
             from = q;
         }
         return Ok(out);
     }
-    let mut t = start;
-    t[0] += 0.5;
-    Ok(vec![(0.0, t)])
+    Ok(vec![(0.0, default)])
 }
