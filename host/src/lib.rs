@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod encode;
 pub mod metrics;
+pub mod plots;
 pub mod replay_cli;
 pub mod run;
 pub mod snn_cpu;

@@ -495,8 +495,18 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HostError + '_ {
     move |source| HostError::Io { path: path.display().to_string(), source }
 }
 
-/// Writes `trajectory.csv`, `spikes.csv` and `metrics.json` into `dir`.
+/// Writes `trajectory.csv`, `spikes.csv`, `metrics.json` and the plots
+/// (`joint1.png`, `path.png`, `raster.png`) into `dir`.
 pub fn write_outputs(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError> {
+    write_data(dir, rec, m)?;
+    let dt = if rec.t.len() > 1 { rec.t[1] - rec.t[0] } else { 1e-3 };
+    crate::plots::joint(&dir.join("joint1.png"), rec, 0, dt)?;
+    crate::plots::path_xy(&dir.join("path.png"), rec)?;
+    crate::plots::raster(&dir.join("raster.png"), rec)
+}
+
+/// The data files of [`write_outputs`].
+fn write_data(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let n = rec.target.len();
     let path = dir.join("trajectory.csv");

@@ -26,6 +26,10 @@ fn host_run_writes_trajectory_spikes_and_metrics() {
     for key in ["peak_jerk", "integrated_squared_jerk", "ldlj", "sparc"] {
         assert!(m["end_effector"][key].is_number(), "{key}");
     }
+    for png in ["joint1.png", "path.png", "raster.png"] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 1000, "{png} is a PNG");
+    }
 }
 
 #[test]

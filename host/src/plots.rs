@@ -1,0 +1,136 @@
+//! The run's figures as PNG: one joint's angle, velocity, acceleration and
+//! jerk; the end-effector path; the spike raster. Text uses the bundled
+//! DejaVu Sans, so no system font is needed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::run::{HostError, Trajectory};
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // A bundled font cannot be invalid; if it were, text would be missing, not the plot.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+fn err(path: &Path) -> impl Fn(String) -> HostError + '_ {
+    move |e| HostError::Io { path: path.display().to_string(), source: std::io::Error::other(e) }
+}
+
+fn diff(x: &[f64], dt: f64) -> Vec<f64> {
+    let mut d: Vec<f64> = x.windows(2).map(|w| (w[1] - w[0]) / dt).collect();
+    d.insert(0, d.first().copied().unwrap_or(0.0));
+    d
+}
+
+fn range(v: &[f64]) -> std::ops::Range<f64> {
+    let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    if !lo.is_finite() || hi <= lo {
+        return (lo.min(0.0) - 1.0)..(hi.max(0.0) + 1.0);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad)..(hi + pad)
+}
+
+/// Joint `j`'s angle (with its target), velocity, acceleration and jerk.
+pub fn joint(path: &Path, rec: &Trajectory, j: usize, dt: f64) -> Result<(), HostError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (900, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    let angle: Vec<f64> = rec.q.iter().map(|q| q[j]).collect();
+    let target: Vec<f64> = rec.target_now.iter().map(|q| q[j]).collect();
+    let vel = diff(&angle, dt);
+    let acc = diff(&vel, dt);
+    let jerk = diff(&acc, dt);
+    let panels = root.split_evenly((4, 1));
+    let t_max = rec.t.last().copied().unwrap_or(1.0);
+    for (area, (name, unit, ys)) in panels.iter().zip([
+        ("angle", "rad", &angle),
+        ("velocity", "rad/s", &vel),
+        ("acceleration", "rad/s²", &acc),
+        ("jerk", "rad/s³", &jerk),
+    ]) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("joint {} {name}", j + 1), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_max, range(ys))
+            .map_err(|x| e(x.to_string()))?;
+        chart.configure_mesh().x_desc("t (s)").y_desc(unit).draw().map_err(|x| e(x.to_string()))?;
+        chart
+            .draw_series(LineSeries::new(rec.t.iter().copied().zip(ys.iter().copied()), &BLUE))
+            .map_err(|x| e(x.to_string()))?;
+        if name == "angle" {
+            chart
+                .draw_series(LineSeries::new(rec.t.iter().copied().zip(target.iter().copied()), &RED))
+                .map_err(|x| e(x.to_string()))?;
+        }
+    }
+    root.present().map_err(|x| e(x.to_string()))
+}
+
+/// The end effector's path seen from above (x–y), with its start and end.
+pub fn path_xy(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (700, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    let xs: Vec<f64> = rec.ee.iter().map(|p| p[0]).collect();
+    let ys: Vec<f64> = rec.ee.iter().map(|p| p[1]).collect();
+    let mut chart = ChartBuilder::on(&root)
+        .caption("end-effector path (x–y)", ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(range(&xs), range(&ys))
+        .map_err(|x| e(x.to_string()))?;
+    chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw().map_err(|x| e(x.to_string()))?;
+    chart
+        .draw_series(LineSeries::new(xs.iter().copied().zip(ys.iter().copied()), &BLUE))
+        .map_err(|x| e(x.to_string()))?;
+    let ends = [(xs[0], ys[0], GREEN), (xs[xs.len() - 1], ys[ys.len() - 1], RED)];
+    chart
+        .draw_series(ends.iter().map(|&(x, y, c)| Circle::new((x, y), 5, c.filled())))
+        .map_err(|x| e(x.to_string()))?;
+    root.present().map_err(|x| e(x.to_string()))
+}
+
+/// The spike raster: one row per spike probe, a dot per step with spikes.
+pub fn raster(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
+    fonts();
+    let e = err(path);
+    let rows = rec.probes.len().max(1);
+    let root = BitMapBackend::new(path, (900, 120 + 22 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    let end = rec.t.last().copied().unwrap_or(1.0).max(1e-3);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("spike raster", ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(120)
+        .build_cartesian_2d(0.0..end, -0.5..rows as f64 - 0.5)
+        .map_err(|x| e(x.to_string()))?;
+    let names = rec.probes.clone();
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_labels(rows)
+        .y_label_formatter(&|y| names.get(y.round() as usize).cloned().unwrap_or_default())
+        .draw()
+        .map_err(|x| e(x.to_string()))?;
+    chart
+        .draw_series(rec.spikes.iter().map(|&(step, k, _)| {
+            Rectangle::new(
+                [(step as f64 * 1e-3, k as f64 - 0.35), (step as f64 * 1e-3 + 0.0008, k as f64 + 0.35)],
+                BLACK.filled(),
+            )
+        }))
+        .map_err(|x| e(x.to_string()))?;
+    root.present().map_err(|x| e(x.to_string()))
+}
