@@ -113,6 +113,8 @@ pub struct Trajectory {
     pub target: Vec<f64>,
     /// The joint target in force at each sample, rad.
     pub target_now: Vec<Vec<f64>>,
+    /// Where the last target puts the end effector, m.
+    pub ee_goal: [f64; 3],
     /// (step, probe, count) for every nonzero spike count.
     pub spikes: Vec<(u32, usize, u32)>,
     /// Spike-probe names, in probe order.
@@ -276,6 +278,11 @@ pub fn run_schedule<const N: usize>(
         command: Vec::new(),
         target: target.to_vec(),
         target_now: Vec::new(),
+        ee_goal: {
+            let last = schedule.last().map_or(target, |s| s.1);
+            let x: Vector3<f64> = arm.ee_pos(&SVector::from(last));
+            [x.x, x.y, x.z]
+        },
         spikes: Vec::new(),
         probes: Vec::new(),
         chip_latency_ps: 0,
@@ -454,8 +461,13 @@ pub struct Metrics {
     pub joints_paper_band: Vec<StepResponse>,
     /// Final joint errors against the target in force at the end, rad.
     pub final_error_rad: Vec<f64>,
+    /// Per joint, the smoothness of its angle (jerk in rad/s³).
+    pub joint_smoothness: Vec<Smoothness>,
     /// End-effector smoothness.
     pub end_effector: Smoothness,
+    /// The end effector's step response: its distance to the final target's
+    /// position, from the start to 0 (2 % band).
+    pub end_effector_step: StepResponse,
     /// Modelled chip energy per control step, nJ.
     pub chip_energy_per_step_nj: f64,
     /// Modelled chip time per control step, µs.
@@ -483,7 +495,19 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
                 _ => 0.0,
             })
             .collect(),
+        joint_smoothness: (0..n)
+            .map(|j| smoothness(&rec.q.iter().map(|q| [q[j], 0.0, 0.0]).collect::<Vec<_>>(), dt))
+            .collect(),
         end_effector: smoothness(&rec.ee, dt),
+        end_effector_step: {
+            let goal = rec.ee_goal;
+            let d: Vec<f64> = rec
+                .ee
+                .iter()
+                .map(|p| ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2) + (p[2] - goal[2]).powi(2)).sqrt())
+                .collect();
+            step_response(&rec.t, &d, d.first().copied().unwrap_or(0.0), 0.0, 0.02)
+        },
         chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
         chip_latency_per_step_us: rec.chip_latency_ps as f64 / 1e6 / steps,
         chip_energy_per_movement_uj: rec.chip_energy_fj as f64 / 1e9,
