@@ -23,6 +23,8 @@ pub const REPLY_TIMEOUT: Duration = Duration::from_secs(1);
 const HOT_POLL: Duration = Duration::from_millis(20);
 /// How long an idle server sleeps between polls.
 const IDLE_SLEEP: Duration = Duration::from_micros(200);
+/// How often the server looks for control requests.
+const CONTROL_POLL: Duration = Duration::from_millis(1);
 /// Ports per service: room for a host that died before it was cleaned up.
 const MAX_PORTS: usize = 4;
 
@@ -102,11 +104,18 @@ pub fn serve(
     }
     let mut errors = 0u32;
     let mut stats = ServeStats::default();
-    let (mut last_frame, mut last_cleanup) = (Instant::now(), Instant::now());
+    let (mut last_frame, mut last_cleanup, mut last_control) = (Instant::now(), Instant::now(), Instant::now());
     eprintln!("chipemu serve: serving board '{board}'");
     loop {
-        // Control requests.
-        while let Some(request) = server.receive().map_err(iox("receiving a control request"))? {
+        // Control requests are rare: look for them at most every millisecond,
+        // so that the frame path stays short.
+        let control_due = last_control.elapsed() >= CONTROL_POLL;
+        if control_due {
+            last_control = Instant::now();
+        }
+        while let Some(request) =
+            if control_due { server.receive().map_err(iox("receiving a control request"))? } else { None }
+        {
             let req = *request.payload();
             let (response, stop) = control_reply(&req, &mut chip, &mut errors, registry, costs);
             request.send_copy(response).map_err(iox("answering a control request"))?;
