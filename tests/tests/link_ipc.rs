@@ -52,14 +52,17 @@ fn host(args: &[&str]) -> Command {
     c
 }
 
+/// `host run` against `board` over iceoryx2 for `seconds`, writing to `out`.
+fn ipc_run(board: &str, seconds: &str, out: &std::path::Path) -> Command {
+    host(&["run", "--chip", "ipc", "--board", board, "--duration", seconds, "--out", out.to_str().unwrap()])
+}
+
 #[test]
 fn ipc_and_embedded_runs_are_identical() {
     let server = Server::start("same");
     let dir = Scratch::new("same");
     let (ipc, emb) = (dir.path("ipc"), dir.path("emb"));
-    let o = host(&["run", "--chip", "ipc", "--board", &server.1, "--duration", "1", "--out", ipc.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = ipc_run(&server.1, "1", &ipc).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = host(&["run", "--duration", "1", "--out", emb.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success());
@@ -97,36 +100,11 @@ fn refused_frames_are_counted_and_the_server_keeps_serving() {
 fn a_host_that_dies_mid_run_does_not_stop_the_server() {
     let server = Server::start("hostdies");
     let dir = Scratch::new("hostdies");
-    let mut doomed = host(&[
-        "run",
-        "--chip",
-        "ipc",
-        "--board",
-        &server.1,
-        "--duration",
-        "60",
-        "--out",
-        dir.path("a").to_str().unwrap(),
-    ])
-    .stderr(Stdio::null())
-    .spawn()
-    .unwrap();
+    let mut doomed = ipc_run(&server.1, "60", &dir.path("a")).stderr(Stdio::null()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(800));
     doomed.kill().unwrap(); // SIGKILL: no chance to clean up
     doomed.wait().unwrap();
-    let o = host(&[
-        "run",
-        "--chip",
-        "ipc",
-        "--board",
-        &server.1,
-        "--duration",
-        "0.5",
-        "--out",
-        dir.path("b").to_str().unwrap(),
-    ])
-    .output()
-    .unwrap();
+    let o = ipc_run(&server.1, "0.5", &dir.path("b")).output().unwrap();
     assert!(o.status.success(), "the next host was not served: {}", String::from_utf8_lossy(&o.stderr));
 }
 
@@ -134,20 +112,7 @@ fn a_host_that_dies_mid_run_does_not_stop_the_server() {
 fn a_host_exits_soon_after_its_server_dies() {
     let mut server = Server::start("serverdies");
     let dir = Scratch::new("serverdies");
-    let mut h = host(&[
-        "run",
-        "--chip",
-        "ipc",
-        "--board",
-        &server.1,
-        "--duration",
-        "60",
-        "--out",
-        dir.path("a").to_str().unwrap(),
-    ])
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let mut h = ipc_run(&server.1, "60", &dir.path("a")).stderr(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(800));
     server.0.kill().unwrap();
     let killed = Instant::now();
