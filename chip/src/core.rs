@@ -487,11 +487,6 @@ impl CoreConfig {
     pub fn n_input_axons(&self) -> usize {
         self.axon_start.len() - 1
     }
-
-    /// Threshold (vthMant · 2^6) of compartment `cx`.
-    pub fn vth(&self, cx: usize) -> i32 {
-        self.dynamics[self.kind[cx] as usize].vth
-    }
 }
 
 impl CoreState {

@@ -39,6 +39,37 @@ pub enum AddrError {
     Axon(AxonAddr),
 }
 
+/// Where each configured core sits in the chip's core list: the one lookup
+/// from a core or compartment address to state, shared by the host-side
+/// accessors and [`SnipCtx`].
+pub(crate) struct CoreTable(Vec<u32>);
+
+impl CoreTable {
+    fn new(image: &Image) -> Self {
+        let mut table = vec![u32::MAX; image.chips as usize * CORES_PER_CHIP];
+        for (i, c) in image.cores.iter().enumerate() {
+            table[Self::slot(c.addr)] = i as u32;
+        }
+        CoreTable(table)
+    }
+
+    fn slot(a: CoreAddr) -> usize {
+        a.chip as usize * CORES_PER_CHIP + a.core as usize
+    }
+
+    /// Index of the core at `a`, if it is configured.
+    pub(crate) fn core(&self, a: CoreAddr) -> Option<usize> {
+        let i = *self.0.get(Self::slot(a))?;
+        (i != u32::MAX).then_some(i as usize)
+    }
+
+    /// (core index, compartment index) of `cx`, if the compartment exists.
+    pub(crate) fn locate(&self, cx: CxAddr, configs: &[CoreConfig]) -> Option<(usize, usize)> {
+        let c = self.core(cx.core)?;
+        ((cx.cx as usize) < configs[c].n_cx).then_some((c, cx.cx as usize))
+    }
+}
+
 struct LoadedSnip {
     name: String,
     snip: Box<dyn Snip>,
@@ -49,8 +80,7 @@ pub struct Chip {
     image: Image,
     configs: Arc<Vec<CoreConfig>>,
     states: Vec<CoreState>,
-    /// chip·128 + core → index into `configs`, or `u32::MAX`.
-    core_table: Vec<u32>,
+    core_table: CoreTable,
     snips: Vec<LoadedSnip>,
     registry: SnipRegistry,
     channels: Channels,
@@ -79,11 +109,8 @@ impl Chip {
     /// Validates `image` and loads it, resolving its SNIPs in `registry`.
     pub fn new(image: &Image, registry: &SnipRegistry) -> Result<Self, ImageError> {
         image.validate()?;
-        let mut core_table = vec![u32::MAX; image.chips as usize * CORES_PER_CHIP];
-        for (i, c) in image.cores.iter().enumerate() {
-            core_table[c.addr.chip as usize * CORES_PER_CHIP + c.addr.core as usize] = i as u32;
-        }
-        let lookup = |a: CoreAddr| core_table[a.chip as usize * CORES_PER_CHIP + a.core as usize];
+        let core_table = CoreTable::new(image);
+        let lookup = |a: CoreAddr| core_table.core(a).expect("validate() checked every target core") as u32;
         let mut shared = crate::core::SharedDynamics::new();
         let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup, &mut shared)).collect());
         let states = image.cores.iter().map(CoreState::new).collect();
@@ -153,16 +180,8 @@ impl Chip {
         self.set_timing(table);
     }
 
-    fn core_index(&self, a: CoreAddr) -> Option<usize> {
-        let i = *self.core_table.get(a.chip as usize * CORES_PER_CHIP + a.core as usize)?;
-        (i != u32::MAX).then_some(i as usize)
-    }
-
     fn locate(&self, cx: CxAddr) -> Result<(usize, usize), AddrError> {
-        match self.core_index(cx.core) {
-            Some(c) if (cx.cx as usize) < self.configs[c].n_cx => Ok((c, cx.cx as usize)),
-            _ => Err(AddrError::Compartment(cx)),
-        }
+        self.core_table.locate(cx, &self.configs).ok_or(AddrError::Compartment(cx))
     }
 
     /// Runs one timestep.
@@ -261,11 +280,6 @@ impl Chip {
         }
         let time_step = if phase == Phase::Init { 0 } else { self.time };
         let run = RunState { time_step };
-        let table = &self.core_table;
-        let core_of = |a: CoreAddr| -> Option<usize> {
-            let i = *table.get(a.chip as usize * CORES_PER_CHIP + a.core as usize)?;
-            (i != u32::MAX).then_some(i as usize)
-        };
         for loaded in &mut self.snips {
             if loaded.snip.phase() != phase || !loaded.snip.guard(&run) {
                 continue;
@@ -275,7 +289,7 @@ impl Chip {
                 time_step,
                 configs: &self.configs,
                 states: &mut self.states,
-                core_of: &core_of,
+                cores: &self.core_table,
                 channels: &mut self.channels,
                 bias_ports: &self.image.bias_ports,
                 spike_probes: &self.image.spike_probes,
@@ -297,7 +311,7 @@ impl Chip {
             let s = *s;
             self.next_stimulus += 1;
             if s.time == self.time {
-                let c = self.core_index(s.axon.core).expect("validated");
+                let c = self.core_table.core(s.axon.core).expect("validated");
                 self.states[c].push_inbox(s.axon.axon);
             }
         }
@@ -339,7 +353,7 @@ impl Chip {
     /// Sends a spike into `axon` as if stamped with the last completed step:
     /// it reaches the targets' u in the next step (plus the synapse delay).
     pub fn inject(&mut self, axon: AxonAddr) -> Result<(), AddrError> {
-        match self.core_index(axon.core) {
+        match self.core_table.core(axon.core) {
             Some(c) if (axon.axon as usize) < self.configs[c].n_input_axons() => {
                 self.states[c].push_inbox(axon.axon);
                 Ok(())

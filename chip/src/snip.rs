@@ -8,7 +8,7 @@ use std::collections::{BTreeMap, VecDeque};
 
 use crate::core::{CoreConfig, CoreState};
 use crate::image::{ChannelDir, ChannelSpec, Symbol};
-use crate::types::{BiasExp, BiasMant, CoreAddr, CxAddr};
+use crate::types::{BiasExp, BiasMant, CxAddr};
 
 /// The timestep phase a SNIP runs in (spec §5; discriminants are NxSDK's values).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
@@ -150,7 +150,7 @@ pub struct SnipCtx<'a> {
     pub(crate) time_step: u32,
     pub(crate) configs: &'a [CoreConfig],
     pub(crate) states: &'a mut [CoreState],
-    pub(crate) core_of: &'a dyn Fn(CoreAddr) -> Option<usize>,
+    pub(crate) cores: &'a crate::emulator::CoreTable,
     pub(crate) channels: &'a mut Channels,
     pub(crate) bias_ports: &'a [Symbol],
     pub(crate) spike_probes: &'a [Symbol],
@@ -159,11 +159,7 @@ pub struct SnipCtx<'a> {
 
 impl SnipCtx<'_> {
     fn locate(&self, cx: CxAddr) -> Result<(usize, usize), SnipError> {
-        let core = (self.core_of)(cx.core).ok_or(SnipError::NoSuchCompartment(cx))?;
-        if cx.cx as usize >= self.configs[core].n_cx {
-            return Err(SnipError::NoSuchCompartment(cx));
-        }
-        Ok((core, cx.cx as usize))
+        self.cores.locate(cx, self.configs).ok_or(SnipError::NoSuchCompartment(cx))
     }
 
     /// The step being run.

@@ -77,6 +77,20 @@ impl FrameError {
             FrameError::NoImage => 6,
         }
     }
+
+    /// The error a reply's status code stands for (its index or value is
+    /// not carried over the link; `None` for success).
+    pub fn from_code(code: u32) -> Option<Self> {
+        Some(match code {
+            0 => return None,
+            1 => FrameError::Version(0),
+            2 => FrameError::Length(0),
+            3 => FrameError::NoSteps,
+            4 => FrameError::NoSuchCompartment(0),
+            5 => FrameError::BiasRange(0),
+            _ => FrameError::NoImage,
+        })
+    }
 }
 
 /// Chip → host (Read channel): spike counts over the frame's steps.

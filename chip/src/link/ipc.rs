@@ -326,8 +326,8 @@ impl Link for IpcLink {
                 if reply.seq != frame.seq {
                     continue; // a late reply to an earlier frame
                 }
-                if reply.status != 0 {
-                    return Err(LinkError::Refused(refusal(reply.status)));
+                if let Some(e) = super::frame::FrameError::from_code(reply.status) {
+                    return Err(LinkError::Refused(e));
                 }
                 return Ok(reply);
             }
@@ -350,17 +350,5 @@ impl Link for IpcLink {
 fn absent<E>(board: &str) -> impl Fn(E) -> LinkError + '_ {
     move |_| {
         LinkError::Disconnected(format!("on board '{board}' is not running (start `chipemu serve --board {board}`)"))
-    }
-}
-
-fn refusal(code: u32) -> super::frame::FrameError {
-    use super::frame::FrameError::*;
-    match code {
-        1 => Version(0),
-        2 => Length(0),
-        3 => NoSteps,
-        4 => NoSuchCompartment(0),
-        5 => BiasRange(0),
-        _ => NoImage,
     }
 }
