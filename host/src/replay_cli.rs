@@ -9,9 +9,10 @@ use plant::{Arm, State};
 
 use crate::run::HostError;
 
-/// Reads one torque row per line (N numbers, comma-separated; a header
-/// line and blank lines are skipped). Errors name the file and line.
-pub fn read_torques<const N: usize>(path: &Path) -> Result<Vec<SVector<f64, N>>, HostError> {
+/// Reads rows of `width` comma-separated finite numbers, skipping blank
+/// lines and a header line. Errors name the file and line; `wrong_width`
+/// words the error for a row of another length.
+pub fn read_rows(path: &Path, width: usize, wrong_width: impl Fn(usize) -> String) -> Result<Vec<Vec<f64>>, HostError> {
     let text =
         std::fs::read_to_string(path).map_err(|source| HostError::Io { path: path.display().to_string(), source })?;
     let mut rows = Vec::new();
@@ -23,15 +24,21 @@ pub fn read_torques<const N: usize>(path: &Path) -> Result<Vec<SVector<f64, N>>,
         let values: Result<Vec<f64>, _> = line.split(',').map(|v| v.trim().parse::<f64>()).collect();
         let bad = |why: String| HostError::Ports(format!("{}:{}: {why}", path.display(), i + 1));
         let values = values.map_err(|e| bad(format!("not a number ({e})")))?;
-        if values.len() != N {
-            return Err(bad(format!("{} torques; this arm has {N} joints", values.len())));
+        if values.len() != width {
+            return Err(bad(wrong_width(values.len())));
         }
         if let Some(v) = values.iter().find(|v| !v.is_finite()) {
-            return Err(bad(format!("torque {v} is not finite")));
+            return Err(bad(format!("{v} is not finite")));
         }
-        rows.push(SVector::from_iterator(values));
+        rows.push(values);
     }
     Ok(rows)
+}
+
+/// Reads one torque row of N joint torques per line (see [`read_rows`]).
+pub fn read_torques<const N: usize>(path: &Path) -> Result<Vec<SVector<f64, N>>, HostError> {
+    let rows = read_rows(path, N, |n| format!("{n} torques; this arm has {N} joints"))?;
+    Ok(rows.into_iter().map(SVector::from_iterator).collect())
 }
 
 /// Replays `torques` from rest at `q0` and writes one row per model step.

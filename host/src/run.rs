@@ -109,8 +109,6 @@ pub struct Trajectory {
     pub ee: Vec<[f64; 3]>,
     /// Commanded joint angles (the SNN's θ_cmd; the target for PID), rad.
     pub command: Vec<Vec<f64>>,
-    /// The first joint target, rad (the step the metrics measure).
-    pub target: Vec<f64>,
     /// The joint target in force at each sample, rad.
     pub target_now: Vec<Vec<f64>>,
     /// Where the last target puts the end effector, m.
@@ -276,7 +274,6 @@ pub fn run_schedule<const N: usize>(
         qd: Vec::new(),
         ee: Vec::new(),
         command: Vec::new(),
-        target: target.to_vec(),
         target_now: Vec::new(),
         ee_goal: {
             let last = schedule.last().map_or(target, |s| s.1);
@@ -483,7 +480,8 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
     let n = rec.q[0].len();
     let joint = |j: usize, band: f64| {
         let y: Vec<f64> = rec.q.iter().map(|q| q[j]).collect();
-        step_response(&rec.t, &y, rec.q[0][j], rec.target[j], band)
+        // The first target is the step the metrics measure.
+        step_response(&rec.t, &y, rec.q[0][j], rec.target_now[0][j], band)
     };
     let steps = (rec.t.len().max(2) - 1) as f64;
     Metrics {
@@ -532,7 +530,7 @@ pub fn write_outputs(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), Ho
 /// The data files of [`write_outputs`].
 fn write_data(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    let n = rec.target.len();
+    let n = rec.q.first().map_or(0, Vec::len);
     let path = dir.join("trajectory.csv");
     let mut f = std::io::BufWriter::new(std::fs::File::create(&path).map_err(io_err(&path))?);
     let mut header = vec!["t".to_string()];

@@ -152,15 +152,6 @@ impl CpuNetwork {
         CpuNetwork { joints: (0..n).map(|_| Joint::new()).collect(), coupling, params, ablation }
     }
 
-    /// Jaco's network: joint 1 leads joint 2, joints 1 and 2 lead 3–6.
-    pub fn jaco(params: CpuParams, ablation: Ablation) -> Self {
-        let mut coupling = vec![(0, 1)];
-        for lead in 0..2 {
-            coupling.extend((2..6).map(|sub| (lead, sub)));
-        }
-        CpuNetwork::new(6, coupling, params, ablation)
-    }
-
     /// One step: joint angles, targets and velocities in; per joint the
     /// (E, F) spikes out.
     pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(bool, bool)> {
@@ -213,6 +204,11 @@ impl CpuNetwork {
 mod tests {
     use super::*;
 
+    /// Jaco's network with the coupling of `run::jaco_setup`.
+    fn jaco(ablation: Ablation) -> CpuNetwork {
+        CpuNetwork::new(6, crate::run::jaco_setup().coupling, CpuParams::default(), ablation)
+    }
+
     #[test]
     fn the_threshold_is_tested_on_the_previous_voltage() {
         // Eq. 2: v reaches V_th at step 2 and the spike comes at step 3.
@@ -225,7 +221,7 @@ mod tests {
 
     #[test]
     fn facilitation_builds_up_and_inhibition_follows_the_error() {
-        let mut net = CpuNetwork::jaco(CpuParams::default(), Ablation::default());
+        let mut net = jaco(Ablation::default());
         let (theta, target, vel) = ([0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
         let mut e_spikes = 0;
         for _ in 0..300 {
@@ -243,7 +239,7 @@ mod tests {
     fn ablations_fix_the_factors() {
         let target = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let count = |ablation| {
-            let mut net = CpuNetwork::jaco(CpuParams::default(), ablation);
+            let mut net = jaco(ablation);
             (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0 as u32).sum::<u32>()
         };
         let full = count(Ablation::default());

@@ -379,23 +379,9 @@ fn schedule<const N: usize>(
         return Ok(vec![(0.0, ik(x, start)?)]);
     }
     if let Some(path) = &t.file {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let mut out = Vec::new();
-        for (i, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() || (i == 0 && line.chars().any(|c| c.is_ascii_alphabetic())) {
-                continue;
-            }
-            let v: Vec<f64> = line
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .with_context(|| format!("{}:{}: not a number", path.display(), i + 1))?;
-            if v.len() != N + 1 {
-                bail!("{}:{}: {} numbers; a row is t and {N} joint angles", path.display(), i + 1, v.len());
-            }
-            out.push((v[0], std::array::from_fn(|j| v[j + 1])));
-        }
+        let rows =
+            host::replay_cli::read_rows(path, N + 1, |n| format!("{n} numbers; a row is t and {N} joint angles"))?;
+        let mut out: Schedule<N> = rows.iter().map(|v| (v[0], std::array::from_fn(|j| v[j + 1]))).collect();
         if out.is_empty() {
             bail!("{}: no targets", path.display());
         }
