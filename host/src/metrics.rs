@@ -62,19 +62,40 @@ fn diff(x: &[f64], dt: f64) -> Vec<f64> {
     x.windows(2).map(|w| (w[1] - w[0]) / dt).collect()
 }
 
-/// Jerk, LDLJ and SPARC of positions `x` (one `[x, y, z]` per sample) every `dt`.
+/// Speed, acceleration and jerk magnitudes of positions `x` (one `[x, y, z]`
+/// per sample) every `dt`, of a path that starts from rest: the jerk counts
+/// the step from rest into the first acceleration (a controller whose
+/// torque jumps at the start shows its initial jerk spike, as the paper's
+/// PID does). Each series has one value per sample.
+pub fn kinematics(x: &[[f64; 3]], dt: f64) -> [Vec<f64>; 3] {
+    let from_rest = |k: usize| -> Vec<f64> {
+        x.first().map(|p| [p[k]; 3]).into_iter().flatten().chain(x.iter().map(|p| p[k])).collect()
+    };
+    let axes: Vec<[Vec<f64>; 3]> = (0..3)
+        .map(|k| {
+            let v = diff(&from_rest(k), dt);
+            let a = diff(&v, dt);
+            let j = diff(&a, dt);
+            // Align each derivative with the samples: the last len(x) values.
+            let tail = |d: Vec<f64>| d[d.len().saturating_sub(x.len())..].to_vec();
+            [tail(v), tail(a), tail(j)]
+        })
+        .collect();
+    std::array::from_fn(|order| {
+        (0..axes[0][order].len()).map(|i| (0..3).map(|k| axes[k][order][i].powi(2)).sum::<f64>().sqrt()).collect()
+    })
+}
+
+/// Jerk, LDLJ and SPARC of positions `x` every `dt`, a path from rest (see
+/// [`kinematics`]).
 pub fn smoothness(x: &[[f64; 3]], dt: f64) -> Smoothness {
-    let axis = |k: usize| -> Vec<f64> { x.iter().map(|p| p[k]).collect() };
-    let jerk: Vec<Vec<f64>> = (0..3).map(|k| diff(&diff(&diff(&axis(k), dt), dt), dt)).collect();
-    let norms: Vec<f64> =
-        (0..jerk[0].len()).map(|i| (0..3).map(|k| jerk[k][i] * jerk[k][i]).sum::<f64>().sqrt()).collect();
-    let vel: Vec<Vec<f64>> = (0..3).map(|k| diff(&axis(k), dt)).collect();
+    let [_, _, jerk] = kinematics(x, dt);
     let speed: Vec<f64> =
-        (0..vel[0].len()).map(|i| (0..3).map(|k| vel[k][i] * vel[k][i]).sum::<f64>().sqrt()).collect();
+        x.windows(2).map(|w| (0..3).map(|k| (w[1][k] - w[0][k]).powi(2)).sum::<f64>().sqrt() / dt).collect();
     let fs = 1.0 / dt;
     Smoothness {
-        peak_jerk: norms.iter().copied().fold(0.0, f64::max),
-        integrated_squared_jerk: norms.iter().map(|j| j * j).sum::<f64>() * dt,
+        peak_jerk: jerk.iter().copied().fold(0.0, f64::max),
+        integrated_squared_jerk: jerk.iter().map(|j| j * j).sum::<f64>() * dt,
         ldlj: ldlj(&speed, fs),
         sparc: sparc(&speed, fs, 10.0, 0.05, 4),
     }
@@ -184,6 +205,17 @@ mod tests {
         // Downward steps are measured the same way.
         let down: Vec<f64> = y.iter().map(|v| 2.0 - v).collect();
         assert!((step_response(&t, &down, 2.0, 1.0, 0.02).overshoot_pct - want).abs() < 0.05);
+    }
+
+    #[test]
+    fn the_jerk_counts_the_start_from_rest() {
+        // x = t²/2 from rest: the acceleration jumps from 0 to 1 at t = 0.
+        // Sampled, the jump spreads over two differences of 0.5/dt each;
+        // without the rest before t = 0 the peak would be 0.
+        let dt = 1e-3;
+        let x: Vec<[f64; 3]> = (0..=100).map(|i| [0.5 * (i as f64 * dt).powi(2), 0.0, 0.0]).collect();
+        let s = smoothness(&x, dt);
+        assert!((s.peak_jerk - 0.5 / dt).abs() < 1e-6, "{}", s.peak_jerk);
     }
 
     #[test]

@@ -38,41 +38,38 @@ fn range(v: &[f64]) -> std::ops::Range<f64> {
 
 /// Joint `j`'s angle (with its target), velocity, acceleration and jerk.
 pub fn joint(path: &Path, rec: &Trajectory, j: usize, dt: f64) -> Result<(), HostError> {
-    fonts();
-    let e = err(path);
-    let root = BitMapBackend::new(path, (900, 1000)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let angle: Vec<f64> = rec.q.iter().map(|q| q[j]).collect();
     let target: Vec<f64> = rec.target_now.iter().map(|q| q[j]).collect();
     let vel = diff(&angle, dt);
     let acc = diff(&vel, dt);
     let jerk = diff(&acc, dt);
-    let panels = root.split_evenly((4, 1));
-    let t_max = rec.t.last().copied().unwrap_or(1.0);
-    for (area, (name, unit, ys)) in panels.iter().zip([
-        ("angle", "rad", &angle),
-        ("velocity", "rad/s", &vel),
-        ("acceleration", "rad/s²", &acc),
-        ("jerk", "rad/s³", &jerk),
-    ]) {
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("joint {} {name}", j + 1), ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, range(ys))
-            .map_err(|x| e(x.to_string()))?;
-        chart.configure_mesh().x_desc("t (s)").y_desc(unit).draw().map_err(|x| e(x.to_string()))?;
-        chart
-            .draw_series(LineSeries::new(rec.t.iter().copied().zip(ys.iter().copied()), &BLUE))
-            .map_err(|x| e(x.to_string()))?;
-        if name == "angle" {
-            chart
-                .draw_series(LineSeries::new(rec.t.iter().copied().zip(target.iter().copied()), &RED))
-                .map_err(|x| e(x.to_string()))?;
-        }
-    }
-    root.present().map_err(|x| e(x.to_string()))
+    let over_t = |ys: &[f64]| rec.t.iter().copied().zip(ys.iter().copied()).collect::<Vec<_>>();
+    let panel = |name: &str, unit: &str, lines: Vec<Line>| Panel {
+        title: format!("joint {} {name}", j + 1),
+        x: "t (s)".into(),
+        y: unit.into(),
+        lines,
+        marks: Vec::new(),
+    };
+    let one = |ys: &[f64]| vec![Line { label: String::new(), points: over_t(ys) }];
+    panels(
+        path,
+        &[
+            panel(
+                "angle",
+                "rad",
+                vec![
+                    Line { label: "angle".into(), points: over_t(&angle) },
+                    Line { label: "target".into(), points: over_t(&target) },
+                ],
+            ),
+            panel("velocity", "rad/s", one(&vel)),
+            panel("acceleration", "rad/s²", one(&acc)),
+            panel("jerk", "rad/s³", one(&jerk)),
+        ],
+        900,
+        250,
+    )
 }
 
 /// The end effector's path seen from above (x–y), with its start and end.
@@ -101,11 +98,13 @@ pub fn path_xy(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
     root.present().map_err(|x| e(x.to_string()))
 }
 
-/// The spike raster: one row per spike probe, a dot per step with spikes.
-pub fn raster(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
+/// The spike raster: one row per spike probe whose name starts with
+/// `prefix` (all with `""`), a dot per step with spikes.
+pub fn raster(path: &Path, rec: &Trajectory, prefix: &str) -> Result<(), HostError> {
     fonts();
     let e = err(path);
-    let rows = rec.probes.len().max(1);
+    let shown: Vec<usize> = (0..rec.probes.len()).filter(|&k| rec.probes[k].starts_with(prefix)).collect();
+    let rows = shown.len().max(1);
     let root = BitMapBackend::new(path, (900, 120 + 22 * rows as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let end = rec.t.last().copied().unwrap_or(1.0).max(1e-3);
@@ -116,7 +115,7 @@ pub fn raster(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
         .y_label_area_size(120)
         .build_cartesian_2d(0.0..end, -0.5..rows as f64 - 0.5)
         .map_err(|x| e(x.to_string()))?;
-    let names = rec.probes.clone();
+    let names: Vec<String> = shown.iter().map(|&k| rec.probes[k].clone()).collect();
     chart
         .configure_mesh()
         .x_desc("t (s)")
@@ -125,12 +124,81 @@ pub fn raster(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
         .draw()
         .map_err(|x| e(x.to_string()))?;
     chart
-        .draw_series(rec.spikes.iter().map(|&(step, k, _)| {
-            Rectangle::new(
-                [(step as f64 * 1e-3, k as f64 - 0.35), (step as f64 * 1e-3 + 0.0008, k as f64 + 0.35)],
-                BLACK.filled(),
-            )
-        }))
+        .draw_series(
+            rec.spikes.iter().filter_map(|&(step, k, _)| shown.iter().position(|&s| s == k).map(|k| (step, k))).map(
+                |(step, k)| {
+                    Rectangle::new(
+                        [(step as f64 * 1e-3, k as f64 - 0.35), (step as f64 * 1e-3 + 0.0008, k as f64 + 0.35)],
+                        BLACK.filled(),
+                    )
+                },
+            ),
+        )
         .map_err(|x| e(x.to_string()))?;
+    root.present().map_err(|x| e(x.to_string()))
+}
+
+/// One line of a figure.
+pub struct Line {
+    /// Legend text.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One panel of a figure: a title, axis labels and its lines.
+pub struct Panel {
+    /// Panel title.
+    pub title: String,
+    /// x-axis label.
+    pub x: String,
+    /// y-axis label.
+    pub y: String,
+    /// The lines, drawn in the palette's order.
+    pub lines: Vec<Line>,
+    /// Points marked with a cross (targets).
+    pub marks: Vec<(f64, f64)>,
+}
+
+const PALETTE: [RGBColor; 5] = [BLUE, RED, RGBColor(0, 140, 0), BLACK, RGBColor(200, 120, 0)];
+
+/// Panels stacked vertically, each with a legend.
+pub fn panels(path: &Path, panels: &[Panel], width: u32, height_each: u32) -> Result<(), HostError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (width, height_each * panels.len().max(1) as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    for (area, p) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+        let all = |f: fn(&(f64, f64)) -> f64| -> Vec<f64> {
+            p.lines.iter().flat_map(|l| l.points.iter().map(f)).chain(p.marks.iter().map(f)).collect()
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(64)
+            .build_cartesian_2d(range(&all(|q| q.0)), range(&all(|q| q.1)))
+            .map_err(|x| e(x.to_string()))?;
+        chart.configure_mesh().x_desc(p.x.as_str()).y_desc(p.y.as_str()).draw().map_err(|x| e(x.to_string()))?;
+        for (k, line) in p.lines.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(2)))
+                .map_err(|x| e(x.to_string()))?
+                .label(line.label.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .draw_series(p.marks.iter().map(|&(x, y)| Cross::new((x, y), 7, BLACK.stroke_width(2))))
+            .map_err(|x| e(x.to_string()))?;
+        if p.lines.iter().any(|l| !l.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|x| e(x.to_string()))?;
+        }
+    }
     root.present().map_err(|x| e(x.to_string()))
 }
