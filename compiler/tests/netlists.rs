@@ -34,7 +34,8 @@ fn shipped_netlists_run_on_the_chip() {
         chip.run(300).unwrap();
         for probe in chip.spike_probes().to_vec() {
             let n = chip.spike_count(probe.cx).unwrap();
-            if probe.name.ends_with(".e") || probe.name == "e" {
+            let is = |m: &str| probe.name.ends_with(&format!(".{m}")) || probe.name == m;
+            if is("e") || is("eppc_neg") {
                 assert!(n > 0, "{name}: {} never fired", probe.name);
             } else {
                 assert_eq!(n, 0, "{name}: {} fired without drive", probe.name);
@@ -47,7 +48,8 @@ fn shipped_netlists_run_on_the_chip() {
 fn ports_and_channels_follow_the_netlist() {
     let c = compile_file(&shipped_netlists_dir().join("jaco.toml")).unwrap();
     assert_eq!(c.image.bias_ports.len(), 24);
-    assert_eq!(c.image.spike_probes.len(), 12);
+    // E, F and the four PPCs of each joint.
+    assert_eq!(c.image.spike_probes.len(), 36);
     assert_eq!(c.image.bias_ports[0].name, "j1.eppc_pos");
     assert_eq!(c.image.snips, vec!["io".to_string()]);
     let bias = c.image.channels.iter().find(|ch| ch.name == "io.bias").unwrap();

@@ -52,7 +52,8 @@ pub fn joint_ports(image: &Image, prefix: &str) -> Result<JointPorts, String> {
 
 /// How errors and velocities become biases, in the network's voltage units
 /// per step (a PPC then fires at roughly bias / threshold spikes per step).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Encoding {
     /// Bias per radian of error.
     pub error_gain: f64,
@@ -60,8 +61,14 @@ pub struct Encoding {
     pub velocity_gain: f64,
     /// Largest bias (the PPC's saturation).
     pub max_bias: f64,
-    /// Integer units per voltage unit (the compiled image's scale).
+    /// Integer units per voltage unit (the compiled image's scale, set
+    /// when the image is compiled, not configured).
+    #[serde(skip, default = "unit_scale")]
     pub scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 impl Encoding {

@@ -4,9 +4,14 @@
 #![deny(missing_docs)]
 
 pub mod bench;
+pub mod config;
 pub mod encode;
+pub mod experiment;
 pub mod metrics;
 pub mod plots;
 pub mod replay_cli;
+pub mod results;
 pub mod run;
 pub mod snn_cpu;
+pub mod targets;
+pub mod tune;

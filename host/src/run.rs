@@ -31,6 +31,9 @@ pub enum HostError {
     /// The image does not have the ports the controller needs.
     #[error("{0}")]
     Ports(String),
+    /// A target cannot be reached.
+    #[error("{0}")]
+    Target(String),
     /// Writing the outputs failed.
     #[error("{path}: {source}")]
     Io {
@@ -48,6 +51,9 @@ pub enum ControllerKind {
     SnnChip,
     /// abr_control's operational space controller (the paper's PID baseline).
     Pid,
+    /// abr_control's joint-space controller on the joint targets (the
+    /// baseline of a single-joint step, Table I).
+    JointPid,
     /// The paper's floating-point network (Eq. 1–5) on the host's CPU.
     SnnCpu(crate::snn_cpu::Ablation),
 }
@@ -58,6 +64,7 @@ impl ControllerKind {
         match self {
             ControllerKind::SnnChip => "snn-chip".into(),
             ControllerKind::Pid => "pid".into(),
+            ControllerKind::JointPid => "pid-joint".into(),
             ControllerKind::SnnCpu(a) => match (a.psi, a.facilitation) {
                 (false, false) => "snn-cpu".into(),
                 (true, false) => "snn-cpu without PSI".into(),
@@ -69,7 +76,8 @@ impl ControllerKind {
 }
 
 /// Settings of the spiking controller's host side.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SnnSettings {
     /// Error and velocity encoding.
     pub encoding: Encoding,
@@ -81,18 +89,15 @@ pub struct SnnSettings {
     pub joint_kp: f64,
     /// Joint-space damping gain.
     pub joint_kv: f64,
+    /// The floating-point network of `snn-cpu`.
+    pub cpu: crate::snn_cpu::CpuParams,
 }
 
 impl SnnSettings {
-    /// The defaults for the shipped netlists at `scale`.
-    pub fn defaults(scale: f64) -> Self {
-        SnnSettings {
-            encoding: Encoding { error_gain: 0.2, velocity_gain: 0.2, max_bias: 0.5, scale },
-            angle_step_rad: 0.002,
-            velocity_window_steps: 10,
-            joint_kp: 2500.0,
-            joint_kv: 100.0,
-        }
+    /// These settings for an image compiled at `scale`.
+    pub fn with_scale(mut self, scale: f64) -> Self {
+        self.encoding.scale = scale;
+        self
     }
 }
 
@@ -172,6 +177,10 @@ pub struct ArmSetup<const N: usize> {
     pub coupling: Vec<(usize, usize)>,
     /// The OSC baseline's settings for this arm.
     pub osc: OscConfig,
+    /// The joint-space baseline's (kp, kv).
+    pub joint_pid: (f64, f64),
+    /// The spiking controllers' settings without an image (`snn-cpu`).
+    pub snn: SnnSettings,
     /// How spikes move the arm.
     pub actuation: Actuation<N>,
     /// SNN timesteps (1 ms each) per plant step.
@@ -190,6 +199,8 @@ pub fn jaco_setup() -> ArmSetup<6> {
         prefixes: std::array::from_fn(|j| format!("j{}.", j + 1)),
         coupling,
         osc: OscConfig::paper(),
+        joint_pid: crate::config::shipped().jaco.pid_joint,
+        snn: crate::config::shipped().jaco.snn,
         actuation: Actuation::Angle,
         snn_steps_per_plant_step: 1,
     }
@@ -203,6 +214,8 @@ pub fn reacher_setup(per_spike_nm: [f64; 2]) -> ArmSetup<2> {
         prefixes: ["shoulder.".into(), "elbow.".into()],
         coupling: vec![(0, 1)],
         osc: OscConfig { ctrlr_dof: [true, true, false, false, false, false], ..OscConfig::paper() },
+        joint_pid: crate::config::shipped().reacher.pid_joint,
+        snn: crate::config::shipped().reacher.snn,
         actuation: Actuation::Torque(per_spike_nm),
         snn_steps_per_plant_step: 10,
     }
@@ -309,24 +322,27 @@ pub fn run_schedule<const N: usize>(
         }
         return Ok(rec);
     }
-    let scale = snn.map_or(1.0, |(_, c)| c.encoding.scale);
-    let cfg = snn.map_or(SnnSettings::defaults(scale), |(_, c)| c);
+    if controller == ControllerKind::JointPid {
+        let (kp, kv) = setup.joint_pid;
+        record(&mut rec, &s, &goal_at(0.0));
+        for _ in 0..steps {
+            let goal = goal_at(s.t);
+            let u = joint_control(arm, &s.q, &s.qd, &goal, &SVector::zeros(), kp, kv);
+            arm.step(&mut s, &u);
+            record(&mut rec, &s, &goal);
+        }
+        return Ok(rec);
+    }
+    let cfg = snn.map_or(setup.snn, |(_, c)| c);
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
-    // The commanded angles' own rate, fed forward so that tracking does not lag a ramp.
-    let mut cmd_rate: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
     let snn_steps = setup.snn_steps_per_plant_step;
     // Per plant step: (E, F) spike counts per joint.
     let mut motor: MotorFn<N> = match controller {
-        ControllerKind::Pid => unreachable!("handled above"),
+        ControllerKind::Pid | ControllerKind::JointPid => unreachable!("handled above"),
         ControllerKind::SnnCpu(ablation) => {
-            let mut net = crate::snn_cpu::CpuNetwork::new(
-                N,
-                setup.coupling.clone(),
-                crate::snn_cpu::CpuParams::default(),
-                ablation,
-            );
+            let mut net = crate::snn_cpu::CpuNetwork::new(N, setup.coupling.clone(), cfg.cpu, ablation);
             rec.probes = setup.prefixes.iter().flat_map(|p| [format!("{p}e"), format!("{p}f")]).collect();
             Box::new(move |step, q, goal, vel, rec| {
                 let (theta, goal): (Vec<f64>, Vec<f64>) = (q.iter().copied().collect(), goal.iter().copied().collect());
@@ -387,8 +403,9 @@ pub fn run_schedule<const N: usize>(
                 for (j, &(e, f)) in counts.iter().enumerate() {
                     cmd[j] += cfg.angle_step_rad * (e as f64 - f as f64);
                 }
-                let cmd_v = SVector::<f64, N>::from_fn(|j, _| cmd_rate[j].push(cmd[j]));
-                joint_control(arm, &s.q, &s.qd, &cmd, &cmd_v, cfg.joint_kp, cfg.joint_kv)
+                // No velocity feed-forward: a finite difference of the
+                // step-wise command would put a jerk spike on every spike.
+                joint_control(arm, &s.q, &s.qd, &cmd, &SVector::zeros(), cfg.joint_kp, cfg.joint_kv)
             }
             Actuation::Torque(per_spike) => {
                 SVector::<f64, N>::from_fn(|j, _| per_spike[j] * (counts[j].0 as f64 - counts[j].1 as f64))
@@ -406,7 +423,8 @@ pub fn run_schedule<const N: usize>(
 /// Compiles a shipped controller netlist (`jaco`, `reacher`, `one_joint`).
 pub fn compile_controller(name: &str) -> Result<(chip::Image, SnnSettings), HostError> {
     let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join(format!("{name}.toml")))?;
-    Ok((compiled.image, SnnSettings::defaults(compiled.report.scale)))
+    let settings = crate::config::shipped().for_netlist(name).snn.with_scale(compiled.report.scale);
+    Ok((compiled.image, settings))
 }
 
 /// Compiles the shipped Jaco netlist.
@@ -524,7 +542,7 @@ pub fn write_outputs(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), Ho
     let dt = if rec.t.len() > 1 { rec.t[1] - rec.t[0] } else { 1e-3 };
     crate::plots::joint(&dir.join("joint1.png"), rec, 0, dt)?;
     crate::plots::path_xy(&dir.join("path.png"), rec)?;
-    crate::plots::raster(&dir.join("raster.png"), rec)
+    crate::plots::raster(&dir.join("raster.png"), rec, "")
 }
 
 /// The data files of [`write_outputs`].

@@ -52,8 +52,9 @@ pub struct Ablation {
     pub facilitation: bool,
 }
 
-/// The network's parameters (issue 6 tunes them).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// The network's parameters (tuned per arm in `host/controllers.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CpuParams {
     /// Current into an ePPC per radian of error.
     pub error_gain: f64,
@@ -67,20 +68,22 @@ pub struct CpuParams {
     pub w_psi: f64,
     /// Leading → subordinate motor weight (negative: the figure's inhibition).
     pub w_coupling: f64,
-    /// Facilitation decay per step.
-    pub d_fac: f64,
+    /// Facilitation time constant τ_fac, ms (d_fac = exp(−1 ms / τ_fac)).
+    pub tau_fac_ms: f64,
     /// Facilitation increment per ePPC spike.
     pub u_fac: f64,
-    /// Presynaptic-inhibition decay per step.
-    pub d_psi: f64,
+    /// Presynaptic-inhibition time constant, ms (d_PSI = exp(−1 ms / τ)).
+    pub tau_psi_ms: f64,
     /// Presynaptic-inhibition increment per PSI spike.
     pub u_psi: f64,
     /// g_max.
     pub g_max: f64,
 }
 
-impl Default for CpuParams {
-    fn default() -> Self {
+impl CpuParams {
+    /// The paper's values where it gives them (τ_fac 500 ms, U_fac 0.005,
+    /// τ_PSI 50 ms, U_PSI 0.005, g_max 1), with untuned weights and gains.
+    pub fn paper() -> Self {
         CpuParams {
             error_gain: 0.5,
             velocity_gain: 0.2,
@@ -88,9 +91,9 @@ impl Default for CpuParams {
             w_brake: 0.4,
             w_psi: 1.0,
             w_coupling: -0.3,
-            d_fac: (-1.0f64 / 500.0).exp(),
+            tau_fac_ms: 500.0,
             u_fac: 0.005,
-            d_psi: (-1.0f64 / 50.0).exp(),
+            tau_psi_ms: 50.0,
             u_psi: 0.005,
             g_max: 1.0,
         }
@@ -156,6 +159,7 @@ impl CpuNetwork {
     /// (E, F) spikes out.
     pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(bool, bool)> {
         let p = self.params;
+        let (d_fac, d_psi) = ((-1.0 / p.tau_fac_ms).exp(), (-1.0 / p.tau_psi_ms).exp());
         let previous: Vec<[bool; 7]> = self.joints.iter().map(|j| j.spikes).collect();
         let mut out = Vec::with_capacity(self.joints.len());
         for (k, j) in self.joints.iter_mut().enumerate() {
@@ -163,9 +167,9 @@ impl CpuNetwork {
             let (err, vel) = (theta[k] - target[k], velocity[k]);
             // Eq. 3: facilitation from last step's ePPC spikes; Eq. 4: inhibition from PSI.
             for (side, spiked) in [(0, s[1]), (1, s[0])] {
-                j.fac[side] = (j.fac[side] * p.d_fac + p.u_fac * f64::from(u8::from(spiked))).min(1.0);
+                j.fac[side] = (j.fac[side] * d_fac + p.u_fac * f64::from(u8::from(spiked))).min(1.0);
             }
-            j.p = j.p * p.d_psi + p.u_psi * f64::from(u8::from(s[6]));
+            j.p = j.p * d_psi + p.u_psi * f64::from(u8::from(s[6]));
             let g = if self.ablation.psi { 1.0 } else { (p.g_max - j.p).max(0.0) };
             let fac = if self.ablation.facilitation { [1.0; 2] } else { j.fac };
             let w = |spiked: bool, weight: f64| if spiked { weight } else { 0.0 };
@@ -206,7 +210,7 @@ mod tests {
 
     /// Jaco's network with the coupling of `run::jaco_setup`.
     fn jaco(ablation: Ablation) -> CpuNetwork {
-        CpuNetwork::new(6, crate::run::jaco_setup().coupling, CpuParams::default(), ablation)
+        CpuNetwork::new(6, crate::run::jaco_setup().coupling, CpuParams::paper(), ablation)
     }
 
     #[test]

@@ -76,6 +76,11 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Reproduce the paper's results, or search the controllers' parameters.
+    Experiment {
+        #[command(subcommand)]
+        which: Experiment,
+    },
     /// Time the link round trip over iceoryx2 (against a `chipemu serve` it
     /// starts) and the closed loop's speed, embedded and ipc.
     Bench {
@@ -88,6 +93,42 @@ enum Command {
         /// Simulated seconds of closed loop to time.
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
+    },
+}
+
+#[derive(Subcommand)]
+enum Experiment {
+    /// Every experiment of the paper's Results section: writes OUT/results.json,
+    /// the figures, and the results page (docs/results.md).
+    Paper {
+        /// Directory for results.json and the figures.
+        #[arg(long, default_value = "docs/results")]
+        out: PathBuf,
+        /// The results page to write (its figure links point into --out).
+        #[arg(long, default_value = "docs/results.md")]
+        doc: PathBuf,
+        /// Do not write the results page.
+        #[arg(long)]
+        no_doc: bool,
+        /// A controllers file in place of the shipped host/controllers.toml.
+        #[arg(long)]
+        controllers: Option<PathBuf>,
+    },
+    /// Seeded random search of one arm's controller parameters against the
+    /// paper's acceptance criteria; prints the best as a controllers.toml block.
+    Tune {
+        /// The arm whose parameters are searched.
+        #[arg(long, value_enum)]
+        arm: ArmName,
+        /// Candidates to try.
+        #[arg(long, default_value_t = 200)]
+        samples: usize,
+        /// Seed of the search.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Start from this controllers file instead of the shipped one.
+        #[arg(long)]
+        controllers: Option<PathBuf>,
     },
 }
 
@@ -127,8 +168,10 @@ enum ArmName {
 enum Controller {
     /// The compiled spiking controller on the emulated chip (embedded link).
     SnnChip,
-    /// The operational space controller baseline.
+    /// The operational space controller baseline (end-effector position).
     Pid,
+    /// The joint-space baseline (abr_control's joint controller) on the joint targets.
+    PidJoint,
     /// The paper's floating-point network (Eq. 1–5) on the CPU.
     SnnCpu,
 }
@@ -157,6 +200,7 @@ fn run(cli: Cli) -> Result<()> {
         return match cli.command {
             Command::Bench { json, round_trips, seconds } => bench(json, round_trips, seconds),
             Command::Plant { arm, torques, out } => plant_replay(arm, torques, out),
+            Command::Experiment { which } => experiment(which),
             Command::Run { .. } => unreachable!("matched above"),
         };
     };
@@ -172,6 +216,7 @@ fn run(cli: Cli) -> Result<()> {
     };
     let kind = match controller {
         Controller::Pid => ControllerKind::Pid,
+        Controller::PidJoint => ControllerKind::JointPid,
         Controller::SnnCpu => ControllerKind::SnnCpu(ablation),
         Controller::SnnChip => ControllerKind::SnnChip,
     };
@@ -182,46 +227,20 @@ fn run(cli: Cli) -> Result<()> {
             let setup = host::run::jaco_setup();
             let start = plant::arms::JACO_START;
             let mut first = start;
-            first[0] += 0.5; // the paper's Table I movement
-            let ik = |x: [f64; 3], from: [f64; 6]| -> Result<[f64; 6]> {
-                let q = plant::ik::dls_ik(&setup.arm, &x.into(), &from.into(), &plant::ik::DlsConfig::default())
-                    .map_err(|e| anyhow::anyhow!("end-effector target ({:.3}, {:.3}, {:.3}): {e}", x[0], x[1], x[2]))?;
-                Ok(q.into())
-            };
-            let arm = setup.arm.clone();
-            let random_x = move |rng: &mut chip::networks::SplitMix| {
-                let pose: [f64; 6] = std::array::from_fn(|j| start[j] + 0.5 * unit(rng));
-                let x = arm.ee_pos(&pose.into());
-                [x.x, x.y, x.z]
-            };
-            let schedule = schedule(start, first, &targets, ik, random_x)?;
+            first[0] += host::experiment::TABLE1_STEP_RAD; // the paper's Table I movement
+            let schedule = schedule(start, first, &targets, host::targets::jaco_ik, host::targets::jaco_random_point)?;
             run_arm("jaco", &setup, start, &schedule, &run)
         }
         ArmName::Reacher => {
             let setup = host::run::reacher_setup(host::run::calibrate_reacher(
-                host::run::SnnSettings::defaults(1.0).angle_step_rad,
+                host::config::shipped().reacher.snn.angle_step_rad,
             ));
-            let start = [0.0, 0.0];
-            let first = [0.5, 0.0];
-            let ik = |x: [f64; 3], _from: [f64; 2]| -> Result<[f64; 2]> {
-                let sols =
-                    plant::ik::reacher_ik(x[0], x[1]).map_err(|e| anyhow::anyhow!("end-effector target: {e}"))?;
-                Ok([sols[0][0], sols[0][1]])
-            };
-            let random_x = |rng: &mut chip::networks::SplitMix| {
-                // Inside the reachable annulus, away from its edges.
-                let (r, a) = (0.06 + 0.12 * (0.5 + 0.5 * unit(rng)), std::f64::consts::PI * unit(rng));
-                [r * a.cos(), r * a.sin(), 0.01]
-            };
-            let schedule = schedule(start, first, &targets, ik, random_x)?;
+            let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
+            let ik = |x, _from| host::targets::reacher_ik(x);
+            let schedule = schedule(start, first, &targets, ik, host::targets::reacher_random_point)?;
             run_arm("reacher", &setup, start, &schedule, &run)
         }
     }
-}
-
-/// A number in [−1, 1) from the seeded generator.
-fn unit(rng: &mut chip::networks::SplitMix) -> f64 {
-    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
 }
 
 struct Targets {
@@ -263,7 +282,9 @@ fn run_arm<const N: usize>(
         }
     };
     let rec = match o.kind {
-        ControllerKind::Pid => run_schedule(setup, o.kind, start, schedule, o.duration, None, None, &mut progress)?,
+        ControllerKind::Pid | ControllerKind::JointPid => {
+            run_schedule(setup, o.kind, start, schedule, o.duration, None, None, &mut progress)?
+        }
         ControllerKind::SnnCpu(_) => {
             let (image, settings) = host::run::compile_controller(netlist)?;
             run_schedule(setup, o.kind, start, schedule, o.duration, None, Some((&image, settings)), &mut progress)?
@@ -297,7 +318,7 @@ fn run_arm<const N: usize>(
     if let host::run::Actuation::Torque(per_spike) = setup.actuation {
         // The calibration the paper describes, kept with the run.
         let path = o.out.join("calibration.json");
-        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": host::run::SnnSettings::defaults(1.0).angle_step_rad });
+        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": host::config::shipped().reacher.snn.angle_step_rad });
         std::fs::write(&path, text.to_string()).with_context(|| format!("writing {}", path.display()))?;
     }
     let worst = m.final_error_rad.iter().map(|e| e.abs()).fold(0.0, f64::max);
@@ -311,6 +332,43 @@ fn run_arm<const N: usize>(
         o.out.display()
     );
     Ok(())
+}
+
+fn controllers(path: Option<PathBuf>) -> Result<host::config::Controllers> {
+    match path {
+        None => Ok(host::config::shipped()),
+        Some(p) => {
+            let text = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+            host::config::Controllers::parse(&text, &p.display().to_string()).map_err(anyhow::Error::msg)
+        }
+    }
+}
+
+fn experiment(which: Experiment) -> Result<()> {
+    match which {
+        Experiment::Paper { out, doc, no_doc, controllers: file } => {
+            let started = std::time::Instant::now();
+            let bench = host::experiment::Bench::new(controllers(file)?)?;
+            let (results, runs) = host::results::run_all(&bench, &mut |m| eprintln!("host: {m}"))?;
+            let doc = (!no_doc).then_some(doc.as_path());
+            host::results::write(&out, doc, &results, &runs)?;
+            for c in &results.checks {
+                eprintln!("{} {}: {} ({})", if c.pass { "pass" } else { "FAIL" }, c.name, c.value, c.bound);
+            }
+            eprintln!("host: wrote {} in {:.1} s", out.join("results.json").display(), started.elapsed().as_secs_f64());
+            Ok(())
+        }
+        Experiment::Tune { arm, samples, seed, controllers: file } => {
+            let start = controllers(file)?;
+            let which = match arm {
+                ArmName::Jaco => host::tune::Arm::Jaco,
+                ArmName::Reacher => host::tune::Arm::Reacher,
+            };
+            let best = host::tune::search(start, which, samples, seed, &mut |m| eprintln!("host: {m}"))?;
+            print!("{}", host::tune::block(&best, which));
+            Ok(())
+        }
+    }
 }
 
 fn plant_replay(arm: PlantArm, torques: PathBuf, out: PathBuf) -> Result<()> {
@@ -360,7 +418,7 @@ fn schedule<const N: usize>(
     start: [f64; N],
     default: [f64; N],
     t: &Targets,
-    ik: impl Fn([f64; 3], [f64; N]) -> Result<[f64; N]>,
+    ik: impl Fn([f64; 3], [f64; N]) -> Result<[f64; N], host::run::HostError>,
     random_x: impl Fn(&mut chip::networks::SplitMix) -> [f64; 3],
 ) -> Result<Schedule<N>> {
     if let Some(v) = &t.joints {
@@ -392,14 +450,8 @@ fn schedule<const N: usize>(
         if !(t.interval > 0.0 && t.interval.is_finite()) {
             bail!("--interval must be a positive number of seconds");
         }
-        let mut rng = chip::networks::SplitMix(t.seed);
-        let (mut out, mut from) = (Vec::new(), start);
-        for k in 0..n {
-            let q = ik(random_x(&mut rng), from)?;
-            out.push((k as f64 * t.interval, q));
-            from = q;
-        }
-        return Ok(out);
+        let points = host::targets::random_points(n, t.seed, random_x);
+        return Ok(host::targets::through_ik(&points, t.interval, start, ik)?);
     }
     Ok(vec![(0.0, default)])
 }

@@ -1,0 +1,287 @@
+//! The paper's experiments (its Results section), each a fixed movement run
+//! through the same closed loop as `host run`; `host experiment paper` runs
+//! them all and writes results.json, the figures and docs/results.md.
+
+use serde::Serialize;
+
+use crate::config::Controllers;
+use crate::run::{
+    calibrate_reacher, embedded, jaco_setup, metrics, reacher_setup, run_schedule, ArmSetup, ControllerKind, HostError,
+    Metrics, Schedule, SnnSettings, Trajectory,
+};
+use crate::snn_cpu::Ablation;
+
+/// Table I's step: Jaco's joint 1 from its start pose by this much, rad.
+pub const TABLE1_STEP_RAD: f64 = 0.5;
+/// Table I's run length, s.
+pub const TABLE1_SECONDS: f64 = 3.0;
+/// Experiment 5's three workspace points (Jaco), m; experiment 2 is the
+/// movement from the start pose to the first of them.
+pub const JACO_POINTS: [[f64; 3]; 3] = [[0.30, 0.30, 0.55], [0.10, 0.45, 0.50], [0.25, 0.40, 0.65]];
+/// Seconds between experiment 5's targets (and experiment 2's length).
+pub const JACO_INTERVAL_S: f64 = 3.0;
+/// Experiment 3's end-effector target (Reacher, from q = 0), m.
+pub const REACHER_TARGET: [f64; 3] = [0.15, 0.10, 0.01];
+/// Experiment 3's run length, s.
+pub const REACHER_SECONDS: f64 = 4.0;
+/// Experiment 4: this many seeded random Reacher targets, one per interval.
+pub const HUMAN_TARGETS: usize = 8;
+/// Experiment 4's interval, s.
+pub const HUMAN_INTERVAL_S: f64 = 2.0;
+/// Experiment 4's seed.
+pub const HUMAN_SEED: u64 = 1;
+
+/// The paper's Table I: (controller, overshoot %, rise ms, settling ms).
+pub const PAPER_TABLE1: [(&str, f64, f64, f64); 3] =
+    [("PID", 0.0, 1136.9, 945.5), ("SNN (CPU)", 0.0, 724.3, 723.8), ("SNN (Loihi)", 1.7, 804.0, 881.0)];
+/// The paper's peak-jerk reduction of the SNN against PID, %.
+pub const PAPER_JERK_REDUCTION_PCT: f64 = 19.0;
+
+/// Both arms' controllers, compiled once.
+pub struct Bench {
+    /// The parameters in use.
+    pub ctl: Controllers,
+    jaco: ArmSetup<6>,
+    reacher: ArmSetup<2>,
+    jaco_image: chip::Image,
+    reacher_image: chip::Image,
+    jaco_scale: f64,
+    reacher_scale: f64,
+}
+
+impl Bench {
+    /// Compiles the shipped netlists and sets the arms up with `ctl`.
+    pub fn new(ctl: Controllers) -> Result<Self, HostError> {
+        let dir = compiler::shipped_netlists_dir();
+        let jaco = compiler::compile_file(&dir.join("jaco.toml"))?;
+        let reacher = compiler::compile_file(&dir.join("reacher.toml"))?;
+        let mut jaco_arm = jaco_setup();
+        jaco_arm.joint_pid = ctl.jaco.pid_joint;
+        jaco_arm.snn = ctl.jaco.snn.with_scale(jaco.report.scale);
+        let mut reacher_arm = reacher_setup(calibrate_reacher(ctl.reacher.snn.angle_step_rad));
+        reacher_arm.joint_pid = ctl.reacher.pid_joint;
+        reacher_arm.snn = ctl.reacher.snn.with_scale(reacher.report.scale);
+        Ok(Bench {
+            ctl,
+            jaco: jaco_arm,
+            reacher: reacher_arm,
+            jaco_scale: jaco.report.scale,
+            reacher_scale: reacher.report.scale,
+            jaco_image: jaco.image,
+            reacher_image: reacher.image,
+        })
+    }
+
+    fn jaco_settings(&self) -> SnnSettings {
+        self.ctl.jaco.snn.with_scale(self.jaco_scale)
+    }
+
+    fn reacher_settings(&self) -> SnnSettings {
+        self.ctl.reacher.snn.with_scale(self.reacher_scale)
+    }
+
+    /// One Jaco run (snn-chip through a fresh embedded link).
+    pub fn jaco(&self, kind: ControllerKind, schedule: &Schedule<6>, seconds: f64) -> Result<Trajectory, HostError> {
+        drive(&self.jaco, &self.jaco_image, self.jaco_settings(), kind, plant::arms::JACO_START, schedule, seconds)
+    }
+
+    /// One Reacher run from q = 0.
+    pub fn reacher(&self, kind: ControllerKind, schedule: &Schedule<2>, seconds: f64) -> Result<Trajectory, HostError> {
+        drive(&self.reacher, &self.reacher_image, self.reacher_settings(), kind, [0.0, 0.0], schedule, seconds)
+    }
+
+    /// The metrics of a Jaco run.
+    pub fn jaco_metrics(&self, rec: &Trajectory) -> Metrics {
+        metrics(rec, self.jaco.arm.timestep)
+    }
+
+    /// The metrics of a Reacher run.
+    pub fn reacher_metrics(&self, rec: &Trajectory) -> Metrics {
+        metrics(rec, self.reacher.arm.timestep)
+    }
+
+    /// The compiled Jaco controller's resources.
+    pub fn jaco_resources(&self) -> compiler::report::ResourceReport {
+        compiler::report::report(&self.jaco_image)
+    }
+}
+
+fn drive<const N: usize>(
+    setup: &ArmSetup<N>,
+    image: &chip::Image,
+    settings: SnnSettings,
+    kind: ControllerKind,
+    start: [f64; N],
+    schedule: &Schedule<N>,
+    seconds: f64,
+) -> Result<Trajectory, HostError> {
+    let snn = Some((image, settings));
+    match kind {
+        ControllerKind::SnnChip => {
+            let mut link = embedded(image)?;
+            run_schedule(setup, kind, start, schedule, seconds, Some(&mut link), snn, &mut |_| {})
+        }
+        _ => run_schedule(setup, kind, start, schedule, seconds, None, snn, &mut |_| {}),
+    }
+}
+
+/// One row of Table I.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepRow {
+    /// Our controller.
+    pub controller: String,
+    /// The paper's row it stands beside.
+    pub paper_row: String,
+    /// Overshoot, %.
+    pub overshoot_pct: f64,
+    /// Rise time 10–90 %, ms.
+    pub rise_ms: Option<f64>,
+    /// Settling time in the paper's band (error below 20 % of the step), ms.
+    pub settling_20pct_ms: Option<f64>,
+    /// Settling time in the standard 2 % band, ms.
+    pub settling_2pct_ms: Option<f64>,
+    /// The paper's (overshoot %, rise ms, settling ms).
+    pub paper: (f64, f64, f64),
+}
+
+/// Smoothness of one run's end-effector movement.
+#[derive(Debug, Clone, Serialize)]
+pub struct SmoothRow {
+    /// The controller.
+    pub controller: String,
+    /// Peak end-effector jerk, m/s³.
+    pub peak_jerk: f64,
+    /// Integrated squared jerk, m²/s⁵.
+    pub integrated_squared_jerk: f64,
+    /// Log dimensionless jerk.
+    pub ldlj: f64,
+    /// Spectral arc length.
+    pub sparc: f64,
+    /// Peak end-effector speed, m/s.
+    pub peak_speed: f64,
+    /// Distance to the goal at the end, m.
+    pub final_distance_m: f64,
+}
+
+fn smooth_row(controller: String, rec: &Trajectory, m: &Metrics, dt: f64) -> SmoothRow {
+    let speed = rec.ee.windows(2).map(|w| dist(&w[1], &w[0]) / dt).fold(0.0, f64::max);
+    SmoothRow {
+        controller,
+        peak_jerk: m.end_effector.peak_jerk,
+        integrated_squared_jerk: m.end_effector.integrated_squared_jerk,
+        ldlj: m.end_effector.ldlj,
+        sparc: m.end_effector.sparc,
+        peak_speed: speed,
+        final_distance_m: rec.ee.last().map_or(0.0, |p| dist(p, &rec.ee_goal)),
+    }
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Experiment 1: Table I's joint-1 step under pid-joint, snn-cpu and snn-chip.
+pub fn table1(b: &Bench) -> Result<Vec<(StepRow, Trajectory)>, HostError> {
+    let mut target = plant::arms::JACO_START;
+    target[0] += TABLE1_STEP_RAD;
+    let rows =
+        [(ControllerKind::JointPid, 0), (ControllerKind::SnnCpu(Ablation::default()), 1), (ControllerKind::SnnChip, 2)];
+    rows.iter()
+        .map(|&(kind, paper)| {
+            let rec = b.jaco(kind, &vec![(0.0, target)], TABLE1_SECONDS)?;
+            let m = b.jaco_metrics(&rec);
+            let ms = |s: Option<f64>| s.map(|s| (s * 1000.0).round());
+            let (name, os, rise, settle) = PAPER_TABLE1[paper];
+            let row = StepRow {
+                controller: kind.name(),
+                paper_row: name.into(),
+                overshoot_pct: m.joints[0].overshoot_pct,
+                rise_ms: ms(m.joints[0].rise_time_s),
+                settling_20pct_ms: ms(m.joints_paper_band[0].settling_time_s),
+                settling_2pct_ms: ms(m.joints[0].settling_time_s),
+                paper: (os, rise, settle),
+            };
+            Ok((row, rec))
+        })
+        .collect()
+}
+
+/// Experiment 2: the movement from the start pose to the first of
+/// [`JACO_POINTS`], under the OSC (pid) and both spiking controllers.
+pub fn smoothness(b: &Bench) -> Result<Vec<(SmoothRow, Trajectory)>, HostError> {
+    let schedule = crate::targets::through_ik(
+        &JACO_POINTS[..1],
+        JACO_INTERVAL_S,
+        plant::arms::JACO_START,
+        crate::targets::jaco_ik,
+    )?;
+    [ControllerKind::Pid, ControllerKind::SnnCpu(Ablation::default()), ControllerKind::SnnChip]
+        .iter()
+        .map(|&kind| {
+            let rec = b.jaco(kind, &schedule, JACO_INTERVAL_S)?;
+            let m = b.jaco_metrics(&rec);
+            Ok((smooth_row(kind.name(), &rec, &m, 1e-3), rec))
+        })
+        .collect()
+}
+
+/// Experiment 3: Reacher's movement to [`REACHER_TARGET`] under the CPU
+/// network, full, without PSI, and without PSI and facilitation.
+pub fn ablation(b: &Bench) -> Result<Vec<(SmoothRow, Trajectory)>, HostError> {
+    let schedule = vec![(0.0, crate::targets::reacher_ik(REACHER_TARGET)?)];
+    [Ablation::default(), Ablation { psi: true, facilitation: false }, Ablation { psi: true, facilitation: true }]
+        .iter()
+        .map(|&a| {
+            let kind = ControllerKind::SnnCpu(a);
+            let rec = b.reacher(kind, &schedule, REACHER_SECONDS)?;
+            let m = b.reacher_metrics(&rec);
+            Ok((smooth_row(kind.name(), &rec, &m, b.reacher.arm.timestep), rec))
+        })
+        .collect()
+}
+
+/// Experiment 4's targets: seeded random Reacher points.
+pub fn human_points() -> Vec<[f64; 3]> {
+    crate::targets::random_points(HUMAN_TARGETS, HUMAN_SEED, crate::targets::reacher_random_point)
+}
+
+/// Experiment 4: the random Reacher targets, one every interval, under the
+/// CPU network; returns the run and each target's distance at the end of its interval.
+pub fn human(b: &Bench) -> Result<(Vec<f64>, Trajectory), HostError> {
+    let points = human_points();
+    let schedule =
+        crate::targets::through_ik(&points, HUMAN_INTERVAL_S, [0.0, 0.0], |x, _| crate::targets::reacher_ik(x))?;
+    let secs = HUMAN_INTERVAL_S * points.len() as f64;
+    let rec = b.reacher(ControllerKind::SnnCpu(Ablation::default()), &schedule, secs)?;
+    Ok((
+        distances_at_interval_ends(&rec, &schedule, b.reacher.arm.timestep, |q| b.reacher.arm.ee_pos(&(*q).into())),
+        rec,
+    ))
+}
+
+/// Experiment 5: Jaco through [`JACO_POINTS`] under snn-chip; returns the
+/// run and each point's distance at the end of its interval.
+pub fn multipoint(b: &Bench) -> Result<(Vec<f64>, Trajectory), HostError> {
+    let schedule =
+        crate::targets::through_ik(&JACO_POINTS, JACO_INTERVAL_S, plant::arms::JACO_START, crate::targets::jaco_ik)?;
+    let rec = b.jaco(ControllerKind::SnnChip, &schedule, JACO_INTERVAL_S * JACO_POINTS.len() as f64)?;
+    Ok((distances_at_interval_ends(&rec, &schedule, b.jaco.arm.timestep, |q| b.jaco.arm.ee_pos(&(*q).into())), rec))
+}
+
+fn distances_at_interval_ends<const N: usize>(
+    rec: &Trajectory,
+    schedule: &Schedule<N>,
+    dt: f64,
+    ee: impl Fn(&[f64; N]) -> nalgebra::Vector3<f64>,
+) -> Vec<f64> {
+    schedule
+        .iter()
+        .enumerate()
+        .map(|(k, (_, q))| {
+            let end =
+                schedule.get(k + 1).map_or(rec.t.len() - 1, |(t, _)| ((t / dt).round() as usize).saturating_sub(1));
+            let goal = ee(q);
+            dist(&rec.ee[end.min(rec.ee.len() - 1)], &[goal.x, goal.y, goal.z])
+        })
+        .collect()
+}

@@ -1,0 +1,468 @@
+//! `host experiment paper`: every experiment of the paper's Results section,
+//! their acceptance checks, results.json, the figures and the results page.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::experiment::{self as ex, Bench, SmoothRow, StepRow};
+use crate::plots::{Line, Panel};
+use crate::run::{HostError, Trajectory};
+
+/// One acceptance criterion of the results.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What is checked.
+    pub name: String,
+    /// What we measured.
+    pub value: String,
+    /// The bound.
+    pub bound: String,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+/// Everything results.json holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Results {
+    /// Experiment 1: Table I.
+    pub table1: Vec<StepRow>,
+    /// Experiment 2: smoothness against PID on Jaco.
+    pub smoothness: Vec<SmoothRow>,
+    /// Peak-jerk reduction of snn-chip and snn-cpu against pid, %.
+    pub jerk_reduction_pct: (f64, f64),
+    /// Experiment 3: the Reacher ablation.
+    pub ablation: Vec<SmoothRow>,
+    /// Experiment 4: the random targets and each one's distance at the end of its interval, m.
+    pub human: (Vec<[f64; 3]>, Vec<f64>),
+    /// Experiment 5: each point's distance at the end of its interval, m.
+    pub multipoint_distance_m: Vec<f64>,
+    /// Experiment 5's modelled chip energy per control step, nJ.
+    pub multipoint_chip_energy_per_step_nj: f64,
+    /// Experiment 6: the compiled Jaco controller.
+    pub resources: Resources,
+    /// The acceptance checks.
+    pub checks: Vec<Check>,
+    /// The parameters the runs used.
+    pub parameters: crate::config::Controllers,
+}
+
+/// Experiment 6's counts.
+#[derive(Debug, Clone, Serialize)]
+pub struct Resources {
+    /// Compartments.
+    pub compartments: usize,
+    /// Connections.
+    pub connections: usize,
+    /// Cores.
+    pub cores: usize,
+    /// Chips.
+    pub chips: usize,
+}
+
+/// The trajectories behind the figures.
+pub struct Runs {
+    table1: Vec<Trajectory>,
+    smoothness: Vec<Trajectory>,
+    ablation: Vec<Trajectory>,
+    human: Trajectory,
+    multipoint: Trajectory,
+}
+
+/// Runs every experiment with `bench`'s parameters.
+pub fn run_all(bench: &Bench, log: &mut dyn FnMut(&str)) -> Result<(Results, Runs), HostError> {
+    log("experiment 1: Table I step response");
+    let (table1, t1): (Vec<_>, Vec<_>) = ex::table1(bench)?.into_iter().unzip();
+    log("experiment 2: smoothness against PID");
+    let (smoothness, t2): (Vec<_>, Vec<_>) = ex::smoothness(bench)?.into_iter().unzip();
+    log("experiment 3: ablation on Reacher");
+    let (ablation, t3): (Vec<_>, Vec<_>) = ex::ablation(bench)?.into_iter().unzip();
+    log("experiment 4: random Reacher targets");
+    let (human_d, human) = ex::human(bench)?;
+    log("experiment 5: Jaco multi-point movement");
+    let (multi_d, multipoint) = ex::multipoint(bench)?;
+    let r = bench.jaco_resources();
+    let reduction = |k: usize| 100.0 * (1.0 - smoothness[k].peak_jerk / smoothness[0].peak_jerk);
+    let mut results = Results {
+        jerk_reduction_pct: (reduction(2), reduction(1)),
+        multipoint_chip_energy_per_step_nj: bench.jaco_metrics(&multipoint).chip_energy_per_step_nj,
+        table1,
+        smoothness,
+        ablation,
+        human: (ex::human_points(), human_d),
+        multipoint_distance_m: multi_d,
+        resources: Resources {
+            compartments: r.compartments,
+            connections: r.connections,
+            cores: r.cores,
+            chips: r.chips,
+        },
+        checks: Vec::new(),
+        parameters: bench.ctl,
+    };
+    results.checks = checks(&results);
+    Ok((results, Runs { table1: t1, smoothness: t2, ablation: t3, human, multipoint }))
+}
+
+fn within(value: Option<f64>, paper: f64, tol: f64) -> bool {
+    value.is_some_and(|v| (v - paper).abs() <= tol * paper)
+}
+
+fn ms(v: Option<f64>) -> String {
+    v.map_or("never".into(), |v| format!("{v:.0} ms"))
+}
+
+/// The issue's acceptance criteria, measured.
+pub fn checks(r: &Results) -> Vec<Check> {
+    let mut out = Vec::new();
+    let mut check = |name: &str, value: String, bound: &str, pass: bool| {
+        out.push(Check { name: name.into(), value, bound: bound.into(), pass })
+    };
+    for row in &r.table1 {
+        let (_, rise, settle) = row.paper;
+        match row.controller.as_str() {
+            "snn-chip" => {
+                check("snn-chip overshoot", format!("{:.2} %", row.overshoot_pct), "≤ 2 %", row.overshoot_pct <= 2.0)
+            }
+            name => {
+                check(
+                    &format!("{name} overshoot"),
+                    format!("{:.2} %", row.overshoot_pct),
+                    "0.0 % (to 0.05)",
+                    row.overshoot_pct < 0.05,
+                );
+                check(
+                    &format!("{name} rise"),
+                    ms(row.rise_ms),
+                    &format!("{rise} ms ± 15 %"),
+                    within(row.rise_ms, rise, 0.15),
+                );
+                check(
+                    &format!("{name} settling (20 % band)"),
+                    ms(row.settling_20pct_ms),
+                    &format!("{settle} ms ± 15 %"),
+                    within(row.settling_20pct_ms, settle, 0.15),
+                );
+            }
+        }
+    }
+    let (chip, cpu) = r.jerk_reduction_pct;
+    check("snn-chip peak jerk below pid", format!("{chip:.1} %"), "≥ 19 %", chip >= ex::PAPER_JERK_REDUCTION_PCT);
+    check("snn-cpu peak jerk below pid", format!("{cpu:.1} %"), "≥ 19 %", cpu >= ex::PAPER_JERK_REDUCTION_PCT);
+    let j: Vec<f64> = r.ablation.iter().map(|a| a.peak_jerk).collect();
+    check(
+        "ablation peak jerk: full < no PSI < no PSI, no facilitation",
+        format!("{:.3} < {:.3} < {:.3} m/s³", j[0], j[1], j[2]),
+        "strictly increasing",
+        j[0] < j[1] && j[1] < j[2],
+    );
+    out
+}
+
+/// Writes results.json and the figures into `out`, and the results page to `doc`.
+pub fn write(out: &Path, doc: Option<&Path>, r: &Results, runs: &Runs) -> Result<(), HostError> {
+    let io = |path: &Path| {
+        let p = path.display().to_string();
+        move |source| HostError::Io { path: p.clone(), source }
+    };
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let json = out.join("results.json");
+    std::fs::write(&json, serde_json::to_string_pretty(r).expect("results serialize") + "\n").map_err(io(&json))?;
+    figures(out, runs)?;
+    if let Some(doc) = doc {
+        if let Some(dir) = doc.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io(dir))?;
+        }
+        let rel = relative(doc, out);
+        std::fs::write(doc, page(r, &rel)).map_err(io(doc))?;
+    }
+    Ok(())
+}
+
+/// `out` as seen from the directory of `doc` (for the page's image links).
+fn relative(doc: &Path, out: &Path) -> String {
+    let base = doc.parent().unwrap_or(Path::new(""));
+    match out.strip_prefix(base) {
+        Ok(rel) if !rel.as_os_str().is_empty() => rel.display().to_string(),
+        Ok(_) => ".".into(),
+        Err(_) => std::path::absolute(out).unwrap_or(out.to_path_buf()).display().to_string(),
+    }
+}
+
+fn over_t(rec: &Trajectory, ys: &[f64]) -> Vec<(f64, f64)> {
+    rec.t.iter().copied().zip(ys.iter().copied()).collect()
+}
+
+fn panel(title: &str, y: &str, lines: Vec<Line>) -> Panel {
+    Panel { title: title.into(), x: "t (s)".into(), y: y.into(), lines, marks: Vec::new() }
+}
+
+/// A workspace panel: end-effector paths seen from above, with marked targets.
+fn xy_panel(title: &str, paths: Vec<(&str, &Trajectory)>, marks: Vec<(f64, f64)>) -> Panel {
+    Panel {
+        title: title.into(),
+        x: "x (m)".into(),
+        y: "y (m)".into(),
+        lines: paths
+            .into_iter()
+            .map(|(n, rec)| Line { label: n.into(), points: rec.ee.iter().map(|p| (p[0], p[1])).collect() })
+            .collect(),
+        marks,
+    }
+}
+
+/// One line per run over time: `f` of each run, labelled.
+fn over_runs(runs: &[Trajectory], labels: &[&str], f: impl Fn(&Trajectory) -> Vec<f64>) -> Vec<Line> {
+    runs.iter().zip(labels).map(|(rec, n)| Line { label: (*n).into(), points: over_t(rec, &f(rec)) }).collect()
+}
+
+fn figures(out: &Path, runs: &Runs) -> Result<(), HostError> {
+    use crate::plots::panels;
+    let joint1 = |rec: &Trajectory| rec.q.iter().map(|q| q[0]).collect::<Vec<_>>();
+    // Figure R3: joint 1's step under the three controllers.
+    let mut lines = over_runs(&runs.table1, &["pid-joint", "snn-cpu", "snn-chip"], joint1);
+    lines.extend(over_runs(&runs.table1[..1], &["target"], |rec| rec.target_now.iter().map(|q| q[0]).collect()));
+    panels(&out.join("table1_step.png"), &[panel("Jaco joint 1 step (Table I)", "rad", lines)], 900, 450)?;
+    // Figure R5: end-effector jerk, PID against the SNN.
+    let kin = |rec: &Trajectory, order: usize| {
+        let dt = rec.t.get(1).map_or(1e-3, |t1| t1 - rec.t[0]);
+        crate::metrics::kinematics(&rec.ee, dt)[order].clone()
+    };
+    let jerk = over_runs(&runs.smoothness, &["pid (OSC)", "snn-cpu", "snn-chip"], |rec| kin(rec, 2));
+    panels(&out.join("jerk_vs_pid.png"), &[panel("Jaco end-effector jerk", "m/s³", jerk)], 900, 450)?;
+    // Figure R1: the ablation's path, speed, acceleration and jerk.
+    let labels = ["full", "no PSI", "no PSI, no facilitation"];
+    let series = |order: usize| over_runs(&runs.ablation, &labels, |rec| kin(rec, order));
+    let target = vec![(ex::REACHER_TARGET[0], ex::REACHER_TARGET[1])];
+    let path = xy_panel("A: end-effector path", labels.iter().copied().zip(&runs.ablation).collect(), target);
+    let figure = [
+        path,
+        panel("B: speed", "m/s", series(0)),
+        panel("C: acceleration", "m/s²", series(1)),
+        panel("D: jerk", "m/s³", series(2)),
+    ];
+    panels(&out.join("ablation.png"), &figure, 900, 300)?;
+    // Figure R4: the random Reacher targets in the workspace.
+    let title = format!(
+        "Reacher: {} random targets every {} s (seed {})",
+        ex::HUMAN_TARGETS,
+        ex::HUMAN_INTERVAL_S,
+        ex::HUMAN_SEED
+    );
+    let marks = ex::human_points().iter().map(|p| (p[0], p[1])).collect();
+    panels(&out.join("human_reacher.png"), &[xy_panel(&title, vec![("end effector", &runs.human)], marks)], 700, 700)?;
+    // Figure R2: the Jaco multi-point path, one joint, and its controller's raster.
+    let m = &runs.multipoint;
+    let marks = ex::JACO_POINTS.iter().map(|p| (p[0], p[1])).collect();
+    let path = xy_panel("Jaco end-effector path (x–y), snn-chip", vec![("end effector", m)], marks);
+    panels(&out.join("multipoint_path.png"), &[path], 700, 700)?;
+    crate::plots::joint(&out.join("multipoint_joint1.png"), m, 0, 1e-3)?;
+    crate::plots::raster(&out.join("multipoint_raster_j1.png"), m, "j1.")
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{v:.0} ms"))
+}
+
+/// The results page: each table and figure of the paper beside ours.
+pub fn page(r: &Results, figs: &str) -> String {
+    let mut s = String::new();
+    let w = &mut s;
+    let _ = writeln!(w, "# Results: the paper's experiments, reproduced\n");
+    let _ = writeln!(
+        w,
+        "Generated by `cargo run --release -p host --bin host -- experiment paper` \
+         (this page, `{figs}/results.json` and the figures); do not edit by hand. \
+         The run is deterministic: the same results.json every time.\n"
+    );
+    let _ = writeln!(w, "## Acceptance\n\n| check | measured | bound | |\n|---|---|---|---|");
+    for c in &r.checks {
+        let _ =
+            writeln!(w, "| {} | {} | {} | {} |", c.name, c.value, c.bound, if c.pass { "pass" } else { "**FAIL**" });
+    }
+    let _ = writeln!(
+        w,
+        "\n## 1. Table I: step response of Jaco's joint 1\n\n\
+         Joint 1 from the start pose by +{} rad. Rise is 10–90 %; settling is \
+         reported in the paper's band (error below 20 % of the step, its Table I \
+         reading) and in the standard 2 % band.\n\n\
+         | controller | overshoot | rise | settling (20 %) | settling (2 %) | paper: overshoot / rise / settling |\n|---|---|---|---|---|---|",
+        ex::TABLE1_STEP_RAD
+    );
+    for row in &r.table1 {
+        let _ = writeln!(
+            w,
+            "| {} (paper: {}) | {:.2} % | {} | {} | {} | {} % / {} ms / {} ms |",
+            row.controller,
+            row.paper_row,
+            row.overshoot_pct,
+            cell(row.rise_ms),
+            cell(row.settling_20pct_ms),
+            cell(row.settling_2pct_ms),
+            row.paper.0,
+            row.paper.1,
+            row.paper.2
+        );
+    }
+    let _ = writeln!(w, "\n![joint 1 step]({figs}/table1_step.png)\n");
+    let _ = writeln!(w, "{}\n", TABLE1_NOTES);
+    let _ = writeln!(
+        w,
+        "## 2. Smoothness against PID (Jaco)\n\n\
+         The end effector from the start pose to ({:.2}, {:.2}, {:.2}) m. The OSC \
+         (abr_control's, the paper's gains) aims at the point; the spiking \
+         controllers at its IK joint angles.\n\n\
+         | controller | peak jerk (m/s³) | ISJ (m²/s⁵) | LDLJ | SPARC | peak speed (m/s) | final distance (m) |\n|---|---|---|---|---|---|---|",
+        ex::JACO_POINTS[0][0],
+        ex::JACO_POINTS[0][1],
+        ex::JACO_POINTS[0][2]
+    );
+    smooth_table(w, &r.smoothness);
+    let _ = writeln!(
+        w,
+        "\nPeak jerk below PID: snn-chip {:.1} %, snn-cpu {:.1} % (paper: {} %).\n\n![jerk]({figs}/jerk_vs_pid.png)\n\n{}\n",
+        r.jerk_reduction_pct.0,
+        r.jerk_reduction_pct.1,
+        ex::PAPER_JERK_REDUCTION_PCT,
+        SMOOTH_NOTES
+    );
+    let _ = writeln!(
+        w,
+        "## 3. Ablation on Reacher\n\n\
+         From q = 0 to the end-effector point ({:.2}, {:.2}) m under the CPU network \
+         (the chip has no PSI).\n\n\
+         | network | peak jerk (m/s³) | ISJ (m²/s⁵) | LDLJ | SPARC | peak speed (m/s) | final distance (m) |\n|---|---|---|---|---|---|---|",
+        ex::REACHER_TARGET[0],
+        ex::REACHER_TARGET[1]
+    );
+    smooth_table(w, &r.ablation);
+    let _ = writeln!(w, "\n![ablation]({figs}/ablation.png)\n\n{}\n", ABLATION_NOTES);
+    let _ = writeln!(
+        w,
+        "## 4. Human-like trajectories on Reacher\n\n\
+         {} seeded random targets (seed {}), a new one every {} s whether or not \
+         the last was reached, through the closed-form IK, under the CPU network. \
+         Distance to each target at the end of its interval (m): {}.\n\n\
+         ![random targets]({figs}/human_reacher.png)\n\n{}\n",
+        ex::HUMAN_TARGETS,
+        ex::HUMAN_SEED,
+        ex::HUMAN_INTERVAL_S,
+        r.human.1.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(", "),
+        HUMAN_NOTES
+    );
+    let _ = writeln!(
+        w,
+        "## 5. Jaco multi-point movement\n\n\
+         The end effector through {} points, a new one every {} s, under snn-chip \
+         (the compiled network on the emulated chip through the link and the I/O \
+         SNIP). Distance to each point at the end of its interval (m): {}. \
+         Modelled chip energy: {:.0} nJ per control step.\n\n\
+         ![path]({figs}/multipoint_path.png)\n![joint 1]({figs}/multipoint_joint1.png)\n![raster]({figs}/multipoint_raster_j1.png)\n\n{}\n",
+        ex::JACO_POINTS.len(),
+        ex::JACO_INTERVAL_S,
+        r.multipoint_distance_m.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(", "),
+        r.multipoint_chip_energy_per_step_nj,
+        MULTI_NOTES
+    );
+    let res = &r.resources;
+    let _ = writeln!(
+        w,
+        "## 6. Resources\n\n| | ours | paper |\n|---|---|---|\n\
+         | compartments | {} | 60 (10 per joint) |\n| connections | {} | 66 (8 per joint + 18 coupling) |\n\
+         | cores | {} | 1 |\n| chips | {} | 1 |\n\n\
+         From `netlist report compiler/netlists/jaco.toml`; the per-joint count \
+         is compiler/netlists/one_joint.toml's 10 compartments and 8 connections.\n",
+        res.compartments, res.connections, res.cores, res.chips
+    );
+    let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);
+    s
+}
+
+fn smooth_table(w: &mut String, rows: &[SmoothRow]) {
+    for row in rows {
+        let _ = writeln!(
+            w,
+            "| {} | {:.2} | {:.3} | {:.2} | {:.3} | {:.3} | {:.4} |",
+            row.controller,
+            row.peak_jerk,
+            row.integrated_squared_jerk,
+            row.ldlj,
+            row.sparc,
+            row.peak_speed,
+            row.final_distance_m
+        );
+    }
+}
+
+const TABLE1_NOTES: &str = "\
+**Differences.** *PID*: the paper does not say how its PID drove a single \
+joint, and abr_control's OSC cannot: it controls the end-effector position, \
+and on this step the redundant arm reaches the point with joint 1 about \
+0.8 rad short of its target. Our PID row is therefore abr_control's \
+joint-space controller, u = M(kp·q̃ − kv·q̇) + bias, with kp and kv fitted \
+by the tuning search to the paper's row; it matches by construction, and \
+its 2 % settling shows how slowly an overdamped PD creeps in. *SNN (CPU)*: \
+the tuned network rises a little slower and settles a little later than \
+the paper's, within 15 %. *SNN (chip)*: the paper's Loihi row overshoots \
+1.7 %, which it puts down to the missing PSI; ours does not overshoot, \
+because the E and F neurons run at their refractory-limited rate for most \
+of the step (a constant-speed ramp) and the last spikes stop the joint \
+about 0.01 rad short: the chip's PPCs have a dead zone (their 100 ms leak \
+needs a bias above 0.01 to fire), so the joint never enters the 2 % band. \
+That dead zone, not overshoot, is the chip version's error.";
+
+const SMOOTH_NOTES: &str = "\
+**Differences.** As in the paper, PID's jerk is one spike at the start (its \
+torque steps with the target error) that then decays, while the spiking \
+controllers' jerk is spread over the movement. Our SNN peak jerk is lower \
+than PID's by more than the paper's 19 %, but its integrated squared jerk \
+is far higher: every E/F spike steps the commanded angle, and the stiff \
+joint tracking (kp 2500 s⁻²) turns each step into a small jerk pulse. The \
+paper compares only the peak. The OSC, with the paper's gains and \
+abr_control's per-call integral, is still 7 cm from the point after 3 s \
+(docs/plant.md); it overshoots later, so its final distance here is not \
+its accuracy.";
+
+const ABLATION_NOTES: &str = "\
+**Differences.** The ordering of the paper holds for peak jerk. Without \
+facilitation the movement starts at once (the high early acceleration and \
+jerk of panels C and D) and reaches the highest speed. PSI's effect is \
+small with the paper's U_PSI = 0.005 and 50 ms decay: the PSI neuron fires \
+at most every other step, so g stays above about 0.87 and the full and \
+no-PSI speed curves nearly coincide; the jerk difference comes from a few \
+spike-count steps early in the movement. The speed profile is a rise, a \
+plateau and a fall rather than the paper's bell: Reacher's 1 s joint time \
+constant (armature 1, damping 1) integrates the torque impulses, so the \
+speed follows the spike rate, which is saturated for most of the reach.";
+
+const HUMAN_NOTES: &str = "\
+**Differences.** The paper shows slightly curved, sigmoidal paths with \
+points dense near the targets; ours show the same gradual stops. Targets \
+that need a long elbow swing are not reached within their interval (the \
+largest distances above); the next target then starts from mid-movement, \
+as the paper's protocol allows.";
+
+const MULTI_NOTES: &str = "\
+**Differences.** The chip runs no PSI (as in the paper's deployment), so \
+the raster shows ePPC, dPPC, E and F of joint 1 but no PSI row. The \
+end effector ends 1–2 cm from each point: the chip's dead zone leaves each \
+joint up to about 0.01 rad short. The coupling delays the subordinate \
+joints' start, as the paper's coordination figure describes.";
+
+const TUNING_NOTES: &str = "\
+The host-side and CPU-network parameters are in `host/controllers.toml`; \
+the chip's are in `compiler/netlists/one_joint.toml`. The search is \
+`host experiment tune --arm jaco|reacher [--samples N] [--seed S]`: a \
+seeded (1+1) evolution strategy on log-scaled parameters. Each candidate \
+runs the real experiments above; the loss is zero when every acceptance \
+criterion holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, \
+ablation ratios ≥ 1.1) and also asks for small final errors. It prints a \
+whole controllers.toml; its searched values were copied into the shipped \
+file. The hand-picked start came from coarse sweeps: the Jaco angle step \
+and the chip's refractory period set the ramp speed; the velocity \
+feed-forward of the joint tracking was removed, because a finite \
+difference of the step-wise command put a large jerk spike on every spike. \
+The paper's own values are kept where it gives them: τ_fac 500 ms, \
+U_fac 0.005, τ_PSI 50 ms, g_max 1, and U_PSI 0.005 (Reacher's search moved \
+it to 0.0056).";
