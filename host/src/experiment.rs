@@ -52,9 +52,18 @@ pub struct Bench {
 impl Bench {
     /// Compiles the shipped netlists and sets the arms up with `ctl`.
     pub fn new(ctl: Controllers) -> Result<Self, HostError> {
-        let dir = compiler::shipped_netlists_dir();
-        let jaco = compiler::compile_file(&dir.join("jaco.toml"))?;
-        let reacher = compiler::compile_file(&dir.join("reacher.toml"))?;
+        let (jaco, reacher) = shipped_networks()?;
+        Self::from_networks(ctl, &jaco, &reacher)
+    }
+
+    /// Compiles the given controller networks and sets the arms up with `ctl`.
+    pub fn from_networks(
+        ctl: Controllers,
+        jaco: &compiler::netlist::Network,
+        reacher: &compiler::netlist::Network,
+    ) -> Result<Self, HostError> {
+        let jaco = compiler::compile(jaco)?;
+        let reacher = compiler::compile(reacher)?;
         let mut jaco_arm = jaco_setup();
         jaco_arm.joint_pid = ctl.jaco.pid_joint;
         jaco_arm.snn = ctl.jaco.snn.with_scale(jaco.report.scale);
@@ -100,10 +109,21 @@ impl Bench {
         metrics(rec, self.reacher.arm.timestep)
     }
 
+    /// Reacher's plant step, s.
+    pub fn reacher_dt(&self) -> f64 {
+        self.reacher.arm.timestep
+    }
+
     /// The compiled Jaco controller's resources.
     pub fn jaco_resources(&self) -> compiler::report::ResourceReport {
         compiler::report::report(&self.jaco_image)
     }
+}
+
+/// The shipped Jaco and Reacher networks, resolved but not compiled.
+pub fn shipped_networks() -> Result<(compiler::netlist::Network, compiler::netlist::Network), HostError> {
+    let dir = compiler::shipped_netlists_dir();
+    Ok((compiler::netlist::load(&dir.join("jaco.toml"))?, compiler::netlist::load(&dir.join("reacher.toml"))?))
 }
 
 fn drive<const N: usize>(

@@ -2,9 +2,12 @@
 //! parameters against the paper's acceptance criteria. Each candidate runs
 //! the real experiments ([`crate::experiment`]); the search keeps the best
 //! candidate and perturbs it (a (1+1) evolution strategy on log-scaled
-//! parameters), so the same seed always gives the same answer.
+//! parameters), so the same seed always gives the same answer. For Jaco it
+//! also searches the chip network's weights and decays (compiling each
+//! candidate), which live in compiler/netlists/one_joint.toml.
 
 use chip::networks::SplitMix;
+use compiler::netlist::{Dynamics, Network, Node, Weight};
 
 use crate::config::Controllers;
 use crate::experiment::{self as ex, Bench};
@@ -20,18 +23,111 @@ pub enum Arm {
     Reacher,
 }
 
-/// One searched parameter: its name in controllers.toml, range and access.
+/// What one chip-network parameter sets, on every joint controller's copy
+/// of one_joint.toml (names are matched within one instance).
+enum Target {
+    /// The voltage time constant (ms) of these populations.
+    TauV(&'static [&'static str]),
+    /// The weight magnitude of these (from, to) connections (signs kept).
+    Weight(&'static [(&'static str, &'static str)]),
+}
+
+/// The chip network's searched parameters, in one_joint.toml's terms.
+const NETLIST: [(&str, Target); 6] = [
+    (
+        "tau_v_ms of eppc_pos, eppc_neg, dppc_pos, dppc_neg",
+        Target::TauV(&["eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg"]),
+    ),
+    ("tau_v_ms of fac_e_leaf, fac_f_leaf", Target::TauV(&["fac_e_leaf", "fac_f_leaf"])),
+    (
+        "weight eppc_neg → fac_e_leaf, eppc_pos → fac_f_leaf",
+        Target::Weight(&[("eppc_neg", "fac_e_leaf"), ("eppc_pos", "fac_f_leaf")]),
+    ),
+    ("weight fac_e_root → e, fac_f_root → f", Target::Weight(&[("fac_e_root", "e"), ("fac_f_root", "f")])),
+    ("weight dppc_neg → e, dppc_pos → f", Target::Weight(&[("dppc_neg", "e"), ("dppc_pos", "f")])),
+    ("|weight| e → f, f → e (inhibitory)", Target::Weight(&[("e", "f"), ("f", "e")])),
+];
+
+/// (instance prefix, local name) of a full population name.
+fn split(name: &str) -> (&str, &str) {
+    name.rsplit_once('.').unwrap_or(("", name))
+}
+
+/// The chip-network parameters of `net` (the first joint's values).
+pub fn read_netlist(net: &Network) -> [f64; NETLIST.len()] {
+    std::array::from_fn(|k| {
+        let found = match &NETLIST[k].1 {
+            Target::TauV(names) => net.populations.iter().find_map(|p| match &p.dynamics {
+                Dynamics::Float(d) if names.contains(&split(&p.name).1) => Some(-net.dt_ms / d.d_v.ln()),
+                _ => None,
+            }),
+            Target::Weight(pairs) => net.connections.iter().find_map(|c| match (c.from, c.weight) {
+                (Node::Population(from), Weight::Float(w)) if same_pair(net, from, c.to, pairs) => Some(w.abs()),
+                _ => None,
+            }),
+        };
+        found.expect("the shipped netlist has every searched parameter")
+    })
+}
+
+fn same_pair(net: &Network, from: usize, to: usize, pairs: &[(&str, &str)]) -> bool {
+    let ((pf, f), (pt, t)) = (split(&net.populations[from].name), split(&net.populations[to].name));
+    pf == pt && pairs.iter().any(|&(a, b)| a == f && b == t)
+}
+
+/// `net` with the chip-network parameters `values` set on every joint.
+pub fn apply_netlist(net: &Network, values: &[f64; NETLIST.len()]) -> Network {
+    let mut net = net.clone();
+    for ((_, target), &v) in NETLIST.iter().zip(values) {
+        match target {
+            Target::TauV(names) => {
+                for p in &mut net.populations {
+                    if let Dynamics::Float(d) = &mut p.dynamics {
+                        if names.contains(&split(&p.name).1) {
+                            d.d_v = (-net.dt_ms / v).exp();
+                        }
+                    }
+                }
+            }
+            Target::Weight(pairs) => {
+                for k in 0..net.connections.len() {
+                    let c = &net.connections[k];
+                    if let (Node::Population(from), Weight::Float(w)) = (c.from, c.weight) {
+                        if same_pair(&net, from, c.to, pairs) {
+                            net.connections[k].weight = Weight::Float(v.copysign(w));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    net
+}
+
+/// One candidate: the controllers file and the chip network's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// host/controllers.toml.
+    pub ctl: Controllers,
+    /// The [`NETLIST`] parameters.
+    pub chip: [f64; NETLIST.len()],
+}
+
+/// One searched parameter: its name, range and access.
 struct Knob {
     name: &'static str,
     lo: f64,
     hi: f64,
-    get: fn(&Controllers) -> f64,
-    set: fn(&mut Controllers, f64),
+    get: fn(&Candidate) -> f64,
+    set: fn(&mut Candidate, f64),
 }
 
 macro_rules! knob {
     ($name:literal, $lo:expr, $hi:expr, $($path:tt).+) => {
-        Knob { name: $name, lo: $lo, hi: $hi, get: |c| c.$($path).+, set: |c, v| c.$($path).+ = v }
+        Knob { name: $name, lo: $lo, hi: $hi, get: |c| c.ctl.$($path).+, set: |c, v| c.ctl.$($path).+ = v }
+    };
+    (chip $k:literal, $lo:expr, $hi:expr) => {
+        Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.chip[$k], set: |c, v| c.chip[$k] = v }
     };
 }
 
@@ -47,6 +143,12 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.velocity_gain", 0.02, 2.0, jaco.snn.cpu.velocity_gain),
             knob!("jaco.snn.cpu.w_motor", 1.0, 20.0, jaco.snn.cpu.w_motor),
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
+            knob!(chip 0, 20.0, 2000.0),
+            knob!(chip 1, 5.0, 200.0),
+            knob!(chip 2, 0.02, 2.0),
+            knob!(chip 3, 0.1, 4.0),
+            knob!(chip 4, 0.05, 4.0),
+            knob!(chip 5, 0.05, 4.0),
         ],
         Arm::Reacher => vec![
             knob!("reacher.snn.angle_step_rad", 0.001, 0.02, reacher.snn.angle_step_rad),
@@ -65,9 +167,15 @@ fn outside(value: Option<f64>, paper: f64, tol: f64) -> f64 {
     value.map_or(10.0, |v| ((v / paper - 1.0).abs() - tol).max(0.0))
 }
 
-/// The loss of a candidate: 0 when every criterion holds with some margin.
-pub fn loss(c: &Controllers, arm: Arm) -> Result<f64, HostError> {
-    let b = Bench::new(*c)?;
+/// The shipped networks with the chip parameters of `c`.
+fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
+    Bench::from_networks(c.ctl, &apply_netlist(&nets.0, &c.chip), &apply_netlist(&nets.1, &c.chip))
+}
+
+/// The loss of a candidate on `nets` (Jaco, Reacher): 0 when every
+/// criterion holds with some margin.
+pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, HostError> {
+    let b = bench(c, nets)?;
     match arm {
         Arm::Jaco => {
             let rows = ex::table1(&b)?;
@@ -88,13 +196,21 @@ pub fn loss(c: &Controllers, arm: Arm) -> Result<f64, HostError> {
                 l += 5.0 * (row.peak_jerk / smooth[0].0.peak_jerk - 0.7).max(0.0);
                 l += 20.0 * (row.final_distance_m - 0.01).max(0.0);
             }
+            // The chip version reaches each of experiment 5's points.
+            let (dists, _) = ex::multipoint(&b)?;
+            l += 20.0 * dists.iter().map(|d| (d - 0.005).max(0.0)).sum::<f64>();
             Ok(l)
         }
         Arm::Reacher => {
             let rows = ex::ablation(&b)?;
             let j: Vec<f64> = rows.iter().map(|(r, _)| r.peak_jerk).collect();
             let mut l = 4.0 * (1.1 - j[1] / j[0]).max(0.0) + 4.0 * (1.1 - j[2] / j[1]).max(0.0);
+            // Each ablation moves faster (paper Fig. R1 B) ...
+            let v: Vec<f64> = rows.iter().map(|(r, _)| r.peak_speed).collect();
+            l += 4.0 * (1.03 - v[1] / v[0]).max(0.0) + 4.0 * (1.03 - v[2] / v[1]).max(0.0);
             let (full, rec) = &rows[0];
+            // ... and the full network's speed is bell-shaped, not a plateau.
+            l += 2.0 * (plateau(&crate::metrics::kinematics(&rec.ee, b.reacher_dt())[0]) - 0.4).max(0.0);
             let m = b.reacher_metrics(rec);
             l += m.joints.iter().map(|s| (s.overshoot_pct - 1.0).max(0.0)).sum::<f64>() * 0.2;
             l += 50.0 * (full.final_distance_m - 0.005).max(0.0);
@@ -107,17 +223,31 @@ pub fn loss(c: &Controllers, arm: Arm) -> Result<f64, HostError> {
     }
 }
 
-/// The search: `samples` candidates from `start`, seeded by `seed`.
+/// The share of a movement (speed above 5 % of its peak) spent above 90 %
+/// of the peak: about 0.35 for a bell (minimum jerk), near 1 for a plateau.
+pub fn plateau(speed: &[f64]) -> f64 {
+    let peak = speed.iter().copied().fold(0.0, f64::max);
+    let moving = speed.iter().filter(|&&v| v > 0.05 * peak).count();
+    if moving == 0 {
+        return 0.0;
+    }
+    speed.iter().filter(|&&v| v > 0.9 * peak).count() as f64 / moving as f64
+}
+
+/// The search: `samples` candidates from `start` (and the shipped chip
+/// network), seeded by `seed`.
 pub fn search(
     start: Controllers,
     arm: Arm,
     samples: usize,
     seed: u64,
     log: &mut dyn FnMut(&str),
-) -> Result<Controllers, HostError> {
+) -> Result<Candidate, HostError> {
+    let nets = crate::experiment::shipped_networks()?;
     let knobs = knobs(arm);
     let mut rng = SplitMix(seed);
-    let (mut best, mut best_loss) = (start, loss(&start, arm)?);
+    let start = Candidate { ctl: start, chip: read_netlist(&nets.0) };
+    let (mut best, mut best_loss) = (start, loss(&start, &nets, arm)?);
     log(&format!("start: loss {best_loss:.4}"));
     let mut step = 0.3;
     for k in 0..samples {
@@ -127,7 +257,7 @@ pub fn search(
             let v = ((knob.get)(&best).ln() + step * unit(&mut rng)).exp().clamp(knob.lo, knob.hi);
             (knob.set)(&mut cand, v);
         }
-        let l = loss(&cand, arm)?;
+        let l = loss(&cand, &nets, arm)?;
         if l < best_loss {
             best = cand;
             best_loss = l;
@@ -140,13 +270,15 @@ pub fn search(
     Ok(best)
 }
 
-/// `c` as a controllers.toml, with the searched parameters listed on top.
-pub fn block(c: &Controllers, arm: Arm) -> String {
+/// `c` as a controllers.toml, with the searched parameters listed on top
+/// (the chip network's to be set in compiler/netlists/one_joint.toml).
+pub fn block(c: &Candidate, arm: Arm) -> String {
     let mut out = String::from("# host experiment tune: the searched parameters\n");
     for k in knobs(arm) {
-        out += &format!("#   {} = {:.6}\n", k.name, (k.get)(c));
+        let file = if NETLIST.iter().any(|(n, _)| *n == k.name) { "compiler/netlists/one_joint.toml: " } else { "" };
+        out += &format!("#   {file}{} = {:.6}\n", k.name, (k.get)(c));
     }
-    out + &toml::to_string(c).expect("controllers serialize")
+    out + &toml::to_string(&c.ctl).expect("controllers serialize")
 }
 
 #[cfg(test)]
@@ -155,39 +287,77 @@ mod tests {
 
     #[test]
     fn every_knob_reads_and_writes_its_own_parameter() {
+        let shipped = shipped_candidate();
         for arm in [Arm::Jaco, Arm::Reacher] {
             for k in knobs(arm) {
-                let mut c = crate::config::shipped();
+                let mut c = shipped;
                 (k.set)(&mut c, 0.123);
                 assert_eq!((k.get)(&c), 0.123, "{}", k.name);
                 // No other knob moved.
                 for other in knobs(arm).iter().filter(|o| o.name != k.name) {
-                    assert_eq!(
-                        (other.get)(&c),
-                        (other.get)(&crate::config::shipped()),
-                        "{} moved {}",
-                        k.name,
-                        other.name
-                    );
+                    assert_eq!((other.get)(&c), (other.get)(&shipped), "{} moved {}", k.name, other.name);
                 }
             }
         }
     }
 
+    fn shipped_candidate() -> Candidate {
+        let nets = crate::experiment::shipped_networks().unwrap();
+        Candidate { ctl: crate::config::shipped(), chip: read_netlist(&nets.0) }
+    }
+
     #[test]
     fn the_printed_block_is_a_controllers_file() {
-        let c = crate::config::shipped();
-        let text = block(&c, Arm::Reacher);
-        assert!(text.contains("#   reacher.snn.cpu.u_psi = "));
-        assert_eq!(Controllers::parse(&text, "block").unwrap(), c);
+        let c = shipped_candidate();
+        let text = block(&c, Arm::Jaco);
+        assert!(text.contains("#   jaco.snn.cpu.w_motor = "));
+        assert!(text.contains("#   compiler/netlists/one_joint.toml: tau_v_ms of eppc_pos"));
+        assert_eq!(Controllers::parse(&text, "block").unwrap(), c.ctl);
+    }
+
+    #[test]
+    fn netlist_parameters_are_read_and_set_on_every_joint() {
+        let nets = crate::experiment::shipped_networks().unwrap();
+        let shipped = read_netlist(&nets.0);
+        assert!(shipped.iter().all(|v| v.is_finite() && *v > 0.0), "{shipped:?}");
+        let mut v = shipped;
+        v[0] = 250.0;
+        v[5] = 0.9;
+        let net = apply_netlist(&nets.0, &v);
+        for (got, want) in read_netlist(&net).iter().zip(v) {
+            assert!((got - want).abs() < 1e-9 * want, "{got} vs {want}");
+        }
+        let inhibitory = net.connections.iter().filter(|c| c.weight == Weight::Float(-0.9)).count();
+        assert_eq!(inhibitory, 12, "E ⊣ F and F ⊣ E on all six joints, signs kept");
+        let ppc = net
+            .populations
+            .iter()
+            .filter(|p| matches!(&p.dynamics, Dynamics::Float(d) if (d.d_v - (-1.0f64 / 250.0).exp()).abs() < 1e-12))
+            .count();
+        assert_eq!(ppc, 24);
+        // The coupling (e → e across joints) is not a searched weight.
+        assert!(net.connections.iter().any(|c| c.weight == Weight::Float(-0.3)));
+    }
+
+    #[test]
+    fn a_bell_is_not_a_plateau() {
+        // Minimum-jerk speed: 30 s²(1 − s)² over s ∈ [0, 1].
+        let bell: Vec<f64> =
+            (0..=1000).map(|i| i as f64 / 1000.0).map(|s| 30.0 * s * s * (1.0 - s) * (1.0 - s)).collect();
+        let p = plateau(&bell);
+        assert!((0.25..0.45).contains(&p), "{p}");
+        let flat: Vec<f64> = (0..100).map(|i| if (5..95).contains(&i) { 1.0 } else { 0.5 }).collect();
+        assert!(plateau(&flat) > 0.85);
     }
 
     #[test]
     fn the_search_is_seeded_and_never_worse_than_its_start() {
         let start = crate::config::shipped();
+        let nets = crate::experiment::shipped_networks().unwrap();
         let run = || search(start, Arm::Reacher, 1, 7, &mut |_| {}).unwrap();
         let best = run();
         assert_eq!(best, run(), "same seed, same answer");
-        assert!(loss(&best, Arm::Reacher).unwrap() <= loss(&start, Arm::Reacher).unwrap());
+        let first = Candidate { ctl: start, chip: read_netlist(&nets.0) };
+        assert!(loss(&best, &nets, Arm::Reacher).unwrap() <= loss(&first, &nets, Arm::Reacher).unwrap());
     }
 }
