@@ -403,14 +403,13 @@ and on this step the redundant arm reaches the point with joint 1 about \
 joint-space controller, u = M(kp·q̃ − kv·q̇) + bias, with kp and kv fitted \
 by the tuning search to the paper's row; it matches by construction, and \
 its 2 % settling shows how slowly an overdamped PD creeps in. *SNN (CPU)*: \
-the tuned network rises a little slower and settles a little later than \
-the paper's, within 15 %. *SNN (chip)*: the paper's Loihi row overshoots \
-1.7 %, which it puts down to the missing PSI; ours does not overshoot, \
-because the E and F neurons run at their refractory-limited rate for most \
-of the step (a constant-speed ramp) and the last spikes stop the joint \
-about 0.01 rad short: the chip's PPCs have a dead zone (their 100 ms leak \
-needs a bias above 0.01 to fire), so the joint never enters the 2 % band. \
-That dead zone, not overshoot, is the chip version's error.";
+within 15 % of the paper's rise and settling, without overshoot. *SNN \
+(chip)*: the paper's Loihi row overshoots 1.7 %, which it puts down to the \
+missing PSI; ours stops without overshoot. For most of the step E fires at \
+its refractory-limited rate (a constant-speed ramp, slower than the \
+paper's rise), and the dPPC brake together with the slow facilitation \
+leaf ends it; the chip's coarser, integer dynamics did not need PSI to \
+avoid overshoot once the brake was tuned.";
 
 const SMOOTH_NOTES: &str = "\
 **Differences.** As in the paper, PID's jerk is one spike at the start (its \
@@ -420,49 +419,58 @@ than PID's by more than the paper's 19 %, but its integrated squared jerk \
 is far higher: every E/F spike steps the commanded angle, and the stiff \
 joint tracking (kp 2500 s⁻²) turns each step into a small jerk pulse. The \
 paper compares only the peak. The OSC, with the paper's gains and \
-abr_control's per-call integral, is still 7 cm from the point after 3 s \
-(docs/plant.md); it overshoots later, so its final distance here is not \
-its accuracy.";
+abr_control's per-call integral, is still several centimetres from the \
+point after 3 s (docs/plant.md); it overshoots later, so its final \
+distance here is not its accuracy.";
 
 const ABLATION_NOTES: &str = "\
-**Differences.** The ordering of the paper holds for peak jerk. Without \
-facilitation the movement starts at once (the high early acceleration and \
-jerk of panels C and D) and reaches the highest speed. PSI's effect is \
-small with the paper's U_PSI = 0.005 and 50 ms decay: the PSI neuron fires \
-at most every other step, so g stays above about 0.87 and the full and \
-no-PSI speed curves nearly coincide; the jerk difference comes from a few \
-spike-count steps early in the movement. The speed profile is a rise, a \
-plateau and a fall rather than the paper's bell: Reacher's 1 s joint time \
-constant (armature 1, damping 1) integrates the torque impulses, so the \
-speed follows the spike rate, which is saturated for most of the reach.";
+**Differences.** The paper's ordering holds for peak jerk and for peak \
+speed, and LDLJ and SPARC rank the full network smoothest. The full \
+network's speed is a skewed bell: facilitation makes it rise gradually over \
+about a second, then it falls as the error shrinks. Without PSI it reaches \
+a higher speed and stops later; without facilitation as well it starts at \
+once, overshoots, and needs corrective movements (the later speed peaks). \
+One parameter departs from the paper: U_PSI. With the paper's 0.005 the PSI \
+neuron, firing at most every other step, keeps g above about 0.87 and PSI \
+changes almost nothing; the search raised U_PSI about fivefold (see the \
+parameters in results.json). Reacher's speed plateaus less than Jaco's \
+because its 1 s joint time constant (armature 1, damping 1) integrates the \
+torque impulses.";
 
 const HUMAN_NOTES: &str = "\
 **Differences.** The paper shows slightly curved, sigmoidal paths with \
 points dense near the targets; ours show the same gradual stops. Targets \
-that need a long elbow swing are not reached within their interval (the \
-largest distances above); the next target then starts from mid-movement, \
-as the paper's protocol allows.";
+that need a long elbow swing are not quite reached within their interval \
+(the largest distances above); the next target then starts from \
+mid-movement, as the paper's protocol allows.";
 
 const MULTI_NOTES: &str = "\
 **Differences.** The chip runs no PSI (as in the paper's deployment), so \
 the raster shows ePPC, dPPC, E and F of joint 1 but no PSI row. The \
-end effector ends 1–2 cm from each point: the chip's dead zone leaves each \
-joint up to about 0.01 rad short. The coupling delays the subordinate \
-joints' start, as the paper's coordination figure describes.";
+coupling delays the subordinate joints' start, as the paper's coordination \
+figure describes. Each movement ends a few millimetres from its point.";
 
 const TUNING_NOTES: &str = "\
 The host-side and CPU-network parameters are in `host/controllers.toml`; \
 the chip's are in `compiler/netlists/one_joint.toml`. The search is \
-`host experiment tune --arm jaco|reacher [--samples N] [--seed S]`: a \
-seeded (1+1) evolution strategy on log-scaled parameters. Each candidate \
-runs the real experiments above; the loss is zero when every acceptance \
-criterion holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, \
-ablation ratios ≥ 1.1) and also asks for small final errors. It prints a \
-whole controllers.toml; its searched values were copied into the shipped \
-file. The hand-picked start came from coarse sweeps: the Jaco angle step \
-and the chip's refractory period set the ramp speed; the velocity \
+`host experiment tune --arm jaco|reacher [--samples N] [--seed S] \
+[--controllers FILE]`: a seeded (1+1) evolution strategy on log-scaled \
+parameters. For Jaco it covers the joint baseline's gains, the angle step, \
+the chip's bias encoding, the CPU network's gains and weights, and the \
+chip network's PPC and facilitation-leaf decays and its four weights \
+(each candidate is compiled); for Reacher, the angle step behind the \
+calibration and the CPU network, PSI included. Each candidate runs the \
+real experiments above; the loss is zero when every acceptance criterion \
+holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, ablation jerk \
+ratios ≥ 1.1, ablation speed ratios ≥ 1.03) and also asks for small final \
+errors, a reached multi-point path and a bell-shaped Reacher speed. It \
+prints a whole controllers file and the chip values; both were copied into \
+the shipped files. The starting points came from coarse sweeps over the \
+same code: the angle step and the chip's 2 ms refractory period set the \
+ramp speed; a 1 s PPC leak removed the chip's dead zone (with 100 ms a bias \
+below 0.01 never fires, and the joints stopped 0.01 rad short) once the \
+weight into the facilitation leaf was cut to match; and the velocity \
 feed-forward of the joint tracking was removed, because a finite \
-difference of the step-wise command put a large jerk spike on every spike. \
-The paper's own values are kept where it gives them: τ_fac 500 ms, \
-U_fac 0.005, τ_PSI 50 ms, g_max 1, and U_PSI 0.005 (Reacher's search moved \
-it to 0.0056).";
+difference of the step-wise command put a jerk spike on every spike. The \
+paper's own values are kept where it gives them (τ_fac 500 ms, U_fac \
+0.005, τ_PSI 50 ms, g_max 1), except Reacher's U_PSI.";
