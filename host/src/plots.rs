@@ -183,7 +183,8 @@ pub fn panels(path: &Path, panels: &[Panel], width: u32, height_each: u32) -> Re
         for (k, line) in p.lines.iter().enumerate() {
             let color = PALETTE[k % PALETTE.len()];
             chart
-                .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(2)))
+                // One pixel: thick strokes miter into spikes on dense zig-zags (jerk).
+                .draw_series(LineSeries::new(line.points.iter().copied(), color))
                 .map_err(|x| e(x.to_string()))?
                 .label(line.label.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
