@@ -33,11 +33,9 @@ enum Target {
 }
 
 /// The chip network's searched parameters, in one_joint.toml's terms.
-const NETLIST: [(&str, Target); 6] = [
-    (
-        "tau_v_ms of eppc_pos, eppc_neg, dppc_pos, dppc_neg",
-        Target::TauV(&["eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg"]),
-    ),
+const NETLIST: [(&str, Target); 7] = [
+    ("tau_v_ms of eppc_pos, eppc_neg", Target::TauV(&["eppc_pos", "eppc_neg"])),
+    ("tau_v_ms of dppc_pos, dppc_neg", Target::TauV(&["dppc_pos", "dppc_neg"])),
     ("tau_v_ms of fac_e_leaf, fac_f_leaf", Target::TauV(&["fac_e_leaf", "fac_f_leaf"])),
     (
         "weight eppc_neg → fac_e_leaf, eppc_pos → fac_f_leaf",
@@ -144,11 +142,12 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.w_motor", 1.0, 20.0, jaco.snn.cpu.w_motor),
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
             knob!(chip 0, 20.0, 2000.0),
-            knob!(chip 1, 5.0, 200.0),
-            knob!(chip 2, 0.02, 2.0),
-            knob!(chip 3, 0.1, 4.0),
-            knob!(chip 4, 0.05, 4.0),
+            knob!(chip 1, 20.0, 2000.0),
+            knob!(chip 2, 5.0, 200.0),
+            knob!(chip 3, 0.01, 2.0),
+            knob!(chip 4, 0.1, 4.0),
             knob!(chip 5, 0.05, 4.0),
+            knob!(chip 6, 0.05, 4.0),
         ],
         Arm::Reacher => vec![
             knob!("reacher.snn.angle_step_rad", 0.001, 0.02, reacher.snn.angle_step_rad),
@@ -196,9 +195,19 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
                 l += 5.0 * (row.peak_jerk / smooth[0].0.peak_jerk - 0.7).max(0.0);
                 l += 20.0 * (row.final_distance_m - 0.01).max(0.0);
             }
-            // The chip version reaches each of experiment 5's points.
-            let (dists, _) = ex::multipoint(&b)?;
+            // The chip version reaches each of experiment 5's points and
+            // holds still there: motor spikes in each interval's last second
+            // are hunting around the target.
+            let (dists, rec) = ex::multipoint(&b)?;
             l += 20.0 * dists.iter().map(|d| (d - 0.005).max(0.0)).sum::<f64>();
+            let interval_ms = (ex::JACO_INTERVAL_S * 1000.0) as u32;
+            let hunting: u32 = rec
+                .spikes
+                .iter()
+                .filter(|&&(step, k, _)| step % interval_ms >= interval_ms - 1000 && is_motor(&rec.probes[k]))
+                .map(|s| s.2)
+                .sum();
+            l += 0.002 * hunting as f64;
             Ok(l)
         }
         Arm::Reacher => {
@@ -221,6 +230,10 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             Ok(l)
         }
     }
+}
+
+fn is_motor(probe: &str) -> bool {
+    probe.ends_with(".e") || probe.ends_with(".f")
 }
 
 /// The share of a movement (speed above 5 % of its peak) spent above 90 %
@@ -322,7 +335,7 @@ mod tests {
         assert!(shipped.iter().all(|v| v.is_finite() && *v > 0.0), "{shipped:?}");
         let mut v = shipped;
         v[0] = 250.0;
-        v[5] = 0.9;
+        v[6] = 0.9;
         let net = apply_netlist(&nets.0, &v);
         for (got, want) in read_netlist(&net).iter().zip(v) {
             assert!((got - want).abs() < 1e-9 * want, "{got} vs {want}");
@@ -334,7 +347,7 @@ mod tests {
             .iter()
             .filter(|p| matches!(&p.dynamics, Dynamics::Float(d) if (d.d_v - (-1.0f64 / 250.0).exp()).abs() < 1e-12))
             .count();
-        assert_eq!(ppc, 24);
+        assert_eq!(ppc, 12, "both ePPCs of all six joints");
         // The coupling (e → e across joints) is not a searched weight.
         assert!(net.connections.iter().any(|c| c.weight == Weight::Float(-0.3)));
     }
