@@ -405,11 +405,9 @@ by the tuning search to the paper's row; it matches by construction, and \
 its 2 % settling shows how slowly an overdamped PD creeps in. *SNN (CPU)*: \
 within 15 % of the paper's rise and settling, without overshoot. *SNN \
 (chip)*: the paper's Loihi row overshoots 1.7 %, which it puts down to the \
-missing PSI; ours stops without overshoot. For most of the step E fires at \
-its refractory-limited rate (a constant-speed ramp, slower than the \
-paper's rise), and the dPPC brake together with the slow facilitation \
-leaf ends it; the chip's coarser, integer dynamics did not need PSI to \
-avoid overshoot once the brake was tuned.";
+missing PSI; ours stays within the 2 % bound. For most of the step E fires \
+at its refractory-limited rate (a constant-speed ramp, slower than the \
+paper's rise), and the dPPC brake and the slow facilitation leaf end it.";
 
 const SMOOTH_NOTES: &str = "\
 **Differences.** As in the paper, PID's jerk is one spike at the start (its \
@@ -446,9 +444,13 @@ mid-movement, as the paper's protocol allows.";
 
 const MULTI_NOTES: &str = "\
 **Differences.** The chip runs no PSI (as in the paper's deployment), so \
-the raster shows ePPC, dPPC, E and F of joint 1 but no PSI row. The \
-coupling delays the subordinate joints' start, as the paper's coordination \
-figure describes. Each movement ends a few millimetres from its point.";
+the raster shows ePPC, dPPC, E and F of joint 1 but no PSI row. Each \
+movement ends a few millimetres from its point. \
+Between movements the chip's joints dither by about one angle step (the \
+small velocity ripple): a lone ePPC spike still sets off a short E burst \
+through the facilitation module, and the other side answers. The search \
+counts these spikes against a candidate but did not find a setting \
+without them.";
 
 const TUNING_NOTES: &str = "\
 The host-side and CPU-network parameters are in `host/controllers.toml`; \
@@ -465,9 +467,11 @@ holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, ablation jerk \
 ratios ≥ 1.1, ablation speed ratios ≥ 1.03) and also asks for small final \
 errors, a reached multi-point path and a bell-shaped Reacher speed. It \
 prints a whole controllers file and the chip values; both were copied into \
-the shipped files. The starting points came from coarse sweeps over the \
+the shipped files (the joint baseline's gains from the first Jaco search: \
+the loss is a plain sum, and a later search traded some of their fit for \
+less dithering). The starting points came from coarse sweeps over the \
 same code: the angle step and the chip's 2 ms refractory period set the \
-ramp speed; a 1 s PPC leak removed the chip's dead zone (with 100 ms a bias \
+ramp speed; a 1 s ePPC leak removed the chip's dead zone (with 100 ms a bias \
 below 0.01 never fires, and the joints stopped 0.01 rad short) once the \
 weight into the facilitation leaf was cut to match; and the velocity \
 feed-forward of the joint tracking was removed, because a finite \
