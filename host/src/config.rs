@@ -44,10 +44,13 @@ impl Controllers {
     }
 }
 
-/// The shipped parameters (`host/controllers.toml`).
+/// The shipped parameters (`host/controllers.toml`), parsed once.
 pub fn shipped() -> Controllers {
-    Controllers::parse(SHIPPED, "host/controllers.toml")
-        .expect("the shipped controllers.toml parses (a unit test checks)")
+    static PARSED: std::sync::LazyLock<Controllers> = std::sync::LazyLock::new(|| {
+        Controllers::parse(SHIPPED, "host/controllers.toml")
+            .expect("the shipped controllers.toml parses (a unit test checks)")
+    });
+    *PARSED
 }
 
 #[cfg(test)]

@@ -4,10 +4,11 @@
 
 use serde::Serialize;
 
-use crate::config::Controllers;
+use crate::config::{ArmTuning, Controllers};
+use crate::metrics::distance;
 use crate::run::{
     calibrate_reacher, embedded, jaco_setup, metrics, reacher_setup, run_schedule, ArmSetup, ControllerKind, HostError,
-    Metrics, Schedule, SnnSettings, Trajectory,
+    Metrics, Schedule, Trajectory,
 };
 use crate::snn_cpu::Ablation;
 
@@ -45,8 +46,6 @@ pub struct Bench {
     reacher: ArmSetup<2>,
     jaco_image: chip::Image,
     reacher_image: chip::Image,
-    jaco_scale: f64,
-    reacher_scale: f64,
 }
 
 impl Bench {
@@ -65,38 +64,20 @@ impl Bench {
         let jaco = compiler::compile(jaco)?;
         let reacher = compiler::compile(reacher)?;
         let mut jaco_arm = jaco_setup();
-        jaco_arm.joint_pid = ctl.jaco.pid_joint;
-        jaco_arm.snn = ctl.jaco.snn.with_scale(jaco.report.scale);
+        jaco_arm.tuning = ArmTuning { snn: ctl.jaco.snn.with_scale(jaco.report.scale), ..ctl.jaco };
         let mut reacher_arm = reacher_setup(calibrate_reacher(ctl.reacher.snn.angle_step_rad));
-        reacher_arm.joint_pid = ctl.reacher.pid_joint;
-        reacher_arm.snn = ctl.reacher.snn.with_scale(reacher.report.scale);
-        Ok(Bench {
-            ctl,
-            jaco: jaco_arm,
-            reacher: reacher_arm,
-            jaco_scale: jaco.report.scale,
-            reacher_scale: reacher.report.scale,
-            jaco_image: jaco.image,
-            reacher_image: reacher.image,
-        })
-    }
-
-    fn jaco_settings(&self) -> SnnSettings {
-        self.ctl.jaco.snn.with_scale(self.jaco_scale)
-    }
-
-    fn reacher_settings(&self) -> SnnSettings {
-        self.ctl.reacher.snn.with_scale(self.reacher_scale)
+        reacher_arm.tuning = ArmTuning { snn: ctl.reacher.snn.with_scale(reacher.report.scale), ..ctl.reacher };
+        Ok(Bench { ctl, jaco: jaco_arm, reacher: reacher_arm, jaco_image: jaco.image, reacher_image: reacher.image })
     }
 
     /// One Jaco run (snn-chip through a fresh embedded link).
     pub fn jaco(&self, kind: ControllerKind, schedule: &Schedule<6>, seconds: f64) -> Result<Trajectory, HostError> {
-        drive(&self.jaco, &self.jaco_image, self.jaco_settings(), kind, plant::arms::JACO_START, schedule, seconds)
+        drive(&self.jaco, &self.jaco_image, kind, plant::arms::JACO_START, schedule, seconds)
     }
 
     /// One Reacher run from q = 0.
     pub fn reacher(&self, kind: ControllerKind, schedule: &Schedule<2>, seconds: f64) -> Result<Trajectory, HostError> {
-        drive(&self.reacher, &self.reacher_image, self.reacher_settings(), kind, [0.0, 0.0], schedule, seconds)
+        drive(&self.reacher, &self.reacher_image, kind, [0.0, 0.0], schedule, seconds)
     }
 
     /// The metrics of a Jaco run.
@@ -129,13 +110,12 @@ pub fn shipped_networks() -> Result<(compiler::netlist::Network, compiler::netli
 fn drive<const N: usize>(
     setup: &ArmSetup<N>,
     image: &chip::Image,
-    settings: SnnSettings,
     kind: ControllerKind,
     start: [f64; N],
     schedule: &Schedule<N>,
     seconds: f64,
 ) -> Result<Trajectory, HostError> {
-    let snn = Some((image, settings));
+    let snn = Some((image, setup.tuning.snn));
     match kind {
         ControllerKind::SnnChip => {
             let mut link = embedded(image)?;
@@ -184,7 +164,7 @@ pub struct SmoothRow {
 }
 
 fn smooth_row(controller: String, rec: &Trajectory, m: &Metrics, dt: f64) -> SmoothRow {
-    let speed = rec.ee.windows(2).map(|w| dist(&w[1], &w[0]) / dt).fold(0.0, f64::max);
+    let speed = rec.ee.windows(2).map(|w| distance(&w[1], &w[0]) / dt).fold(0.0, f64::max);
     SmoothRow {
         controller,
         peak_jerk: m.end_effector.peak_jerk,
@@ -192,12 +172,8 @@ fn smooth_row(controller: String, rec: &Trajectory, m: &Metrics, dt: f64) -> Smo
         ldlj: m.end_effector.ldlj,
         sparc: m.end_effector.sparc,
         peak_speed: speed,
-        final_distance_m: rec.ee.last().map_or(0.0, |p| dist(p, &rec.ee_goal)),
+        final_distance_m: rec.ee.last().map_or(0.0, |p| distance(p, &rec.ee_goal)),
     }
-}
-
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 /// Experiment 1: Table I's joint-1 step under pid-joint, snn-cpu and snn-chip.
@@ -301,7 +277,7 @@ fn distances_at_interval_ends<const N: usize>(
             let end =
                 schedule.get(k + 1).map_or(rec.t.len() - 1, |(t, _)| ((t / dt).round() as usize).saturating_sub(1));
             let goal = ee(q);
-            dist(&rec.ee[end.min(rec.ee.len() - 1)], &[goal.x, goal.y, goal.z])
+            distance(&rec.ee[end.min(rec.ee.len() - 1)], &[goal.x, goal.y, goal.z])
         })
         .collect()
 }

@@ -58,6 +58,11 @@ pub struct Smoothness {
     pub sparc: f64,
 }
 
+/// The Euclidean distance between two points, m.
+pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
 fn diff(x: &[f64], dt: f64) -> Vec<f64> {
     x.windows(2).map(|w| (w[1] - w[0]) / dt).collect()
 }

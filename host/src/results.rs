@@ -162,10 +162,7 @@ pub fn checks(r: &Results) -> Vec<Check> {
 
 /// Writes results.json and the figures into `out`, and the results page to `doc`.
 pub fn write(out: &Path, doc: Option<&Path>, r: &Results, runs: &Runs) -> Result<(), HostError> {
-    let io = |path: &Path| {
-        let p = path.display().to_string();
-        move |source| HostError::Io { path: p.clone(), source }
-    };
+    use crate::run::io_err as io;
     std::fs::create_dir_all(out).map_err(io(out))?;
     let json = out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(r).expect("results serialize") + "\n").map_err(io(&json))?;

@@ -177,10 +177,9 @@ pub struct ArmSetup<const N: usize> {
     pub coupling: Vec<(usize, usize)>,
     /// The OSC baseline's settings for this arm.
     pub osc: OscConfig,
-    /// The joint-space baseline's (kp, kv).
-    pub joint_pid: (f64, f64),
-    /// The spiking controllers' settings without an image (`snn-cpu`).
-    pub snn: SnnSettings,
+    /// The joint-space baseline's gains and the spiking controllers'
+    /// settings (the image's scale applied once one is compiled).
+    pub tuning: crate::config::ArmTuning,
     /// How spikes move the arm.
     pub actuation: Actuation<N>,
     /// SNN timesteps (1 ms each) per plant step.
@@ -199,8 +198,7 @@ pub fn jaco_setup() -> ArmSetup<6> {
         prefixes: std::array::from_fn(|j| format!("j{}.", j + 1)),
         coupling,
         osc: OscConfig::paper(),
-        joint_pid: crate::config::shipped().jaco.pid_joint,
-        snn: crate::config::shipped().jaco.snn,
+        tuning: crate::config::shipped().jaco,
         actuation: Actuation::Angle,
         snn_steps_per_plant_step: 1,
     }
@@ -214,8 +212,7 @@ pub fn reacher_setup(per_spike_nm: [f64; 2]) -> ArmSetup<2> {
         prefixes: ["shoulder.".into(), "elbow.".into()],
         coupling: vec![(0, 1)],
         osc: OscConfig { ctrlr_dof: [true, true, false, false, false, false], ..OscConfig::paper() },
-        joint_pid: crate::config::shipped().reacher.pid_joint,
-        snn: crate::config::shipped().reacher.snn,
+        tuning: crate::config::shipped().reacher,
         actuation: Actuation::Torque(per_spike_nm),
         snn_steps_per_plant_step: 10,
     }
@@ -310,30 +307,25 @@ pub fn run_schedule<const N: usize>(
         rec.ee.push([ee.x, ee.y, ee.z]);
         rec.command.push(cmd.iter().copied().collect());
     };
-    if controller == ControllerKind::Pid {
+    if matches!(controller, ControllerKind::Pid | ControllerKind::JointPid) {
+        // The baselines: the OSC towards the goal pose's end-effector
+        // position, or the joint-space controller towards the goal pose.
         let mut osc = Osc::new(setup.osc);
+        let (kp, kv) = setup.tuning.pid_joint;
         record(&mut rec, &s, &goal_at(0.0));
         for _ in 0..steps {
             let goal = goal_at(s.t);
-            let x_d = arm.ee_pos(&goal);
-            let u = osc.generate(arm, &s.q, &s.qd, &x_d, None, None);
+            let u = if controller == ControllerKind::Pid {
+                osc.generate(arm, &s.q, &s.qd, &arm.ee_pos(&goal), None, None)
+            } else {
+                joint_control(arm, &s.q, &s.qd, &goal, &SVector::zeros(), kp, kv)
+            };
             arm.step(&mut s, &u);
             record(&mut rec, &s, &goal);
         }
         return Ok(rec);
     }
-    if controller == ControllerKind::JointPid {
-        let (kp, kv) = setup.joint_pid;
-        record(&mut rec, &s, &goal_at(0.0));
-        for _ in 0..steps {
-            let goal = goal_at(s.t);
-            let u = joint_control(arm, &s.q, &s.qd, &goal, &SVector::zeros(), kp, kv);
-            arm.step(&mut s, &u);
-            record(&mut rec, &s, &goal);
-        }
-        return Ok(rec);
-    }
-    let cfg = snn.map_or(setup.snn, |(_, c)| c);
+    let cfg = snn.map_or(setup.tuning.snn, |(_, c)| c);
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
@@ -516,12 +508,7 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
             .collect(),
         end_effector: smoothness(&rec.ee, dt),
         end_effector_step: {
-            let goal = rec.ee_goal;
-            let d: Vec<f64> = rec
-                .ee
-                .iter()
-                .map(|p| ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2) + (p[2] - goal[2]).powi(2)).sqrt())
-                .collect();
+            let d: Vec<f64> = rec.ee.iter().map(|p| crate::metrics::distance(p, &rec.ee_goal)).collect();
             step_response(&rec.t, &d, d.first().copied().unwrap_or(0.0), 0.0, 0.02)
         },
         chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
@@ -531,7 +518,8 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
     }
 }
 
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HostError + '_ {
+/// An I/O error on `path`, as a [`HostError`].
+pub(crate) fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HostError + '_ {
     move |source| HostError::Io { path: path.display().to_string(), source }
 }
 

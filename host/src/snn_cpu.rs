@@ -146,20 +146,23 @@ pub struct CpuNetwork {
     /// (leading, subordinate) joint pairs.
     coupling: Vec<(usize, usize)>,
     params: CpuParams,
+    /// d_fac and d_PSI per step, from the params' time constants.
+    decays: (f64, f64),
     ablation: Ablation,
 }
 
 impl CpuNetwork {
     /// `n` joints with the given (leading, subordinate) coupling.
     pub fn new(n: usize, coupling: Vec<(usize, usize)>, params: CpuParams, ablation: Ablation) -> Self {
-        CpuNetwork { joints: (0..n).map(|_| Joint::new()).collect(), coupling, params, ablation }
+        let decays = ((-1.0 / params.tau_fac_ms).exp(), (-1.0 / params.tau_psi_ms).exp());
+        CpuNetwork { joints: (0..n).map(|_| Joint::new()).collect(), coupling, params, decays, ablation }
     }
 
     /// One step: joint angles, targets and velocities in; per joint the
     /// (E, F) spikes out.
     pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(bool, bool)> {
         let p = self.params;
-        let (d_fac, d_psi) = ((-1.0 / p.tau_fac_ms).exp(), (-1.0 / p.tau_psi_ms).exp());
+        let (d_fac, d_psi) = self.decays;
         let previous: Vec<[bool; 7]> = self.joints.iter().map(|j| j.spikes).collect();
         let mut out = Vec::with_capacity(self.joints.len());
         for (k, j) in self.joints.iter_mut().enumerate() {
