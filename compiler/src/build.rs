@@ -7,11 +7,10 @@ use std::collections::BTreeMap;
 
 use crate::discretize::{self, ChipDynamics, ChipWeight, Report};
 use crate::error::{Loc, NetlistError};
-use crate::netlist::{Network, Node};
-use crate::place::{self, Slot};
-use chip::image::{
-    ChannelSpec, Compression, CoreImage, CxCfg, Image, SignMode, Stimulus, Symbol, Synapse, SynapseFormat,
-};
+use crate::formats::Kinds;
+use crate::netlist::{Joint, Network, Node, Wiring};
+use crate::place::{self, Edge, Slot};
+use chip::image::{ChannelSpec, Compression, CoreImage, CxCfg, Image, Stimulus, Symbol, Synapse, SynapseFormat};
 use chip::types::{AxonAddr, CoreAddr, CxAddr, Delay};
 use chip::{spec, SnipRegistry};
 
@@ -22,6 +21,8 @@ pub struct Compiled {
     pub image: Image,
     /// The discretization scale and deviations.
     pub report: Report,
+    /// The arm's joints the netlist declares (empty if none).
+    pub joints: Vec<Joint>,
 }
 
 /// An input axon: (target core, source compartment or source neuron).
@@ -34,6 +35,36 @@ fn core_addr(core: usize) -> CoreAddr {
     CoreAddr::new((core / spec::CORES_PER_CHIP) as u16, (core % spec::CORES_PER_CHIP) as u8)
 }
 
+/// Every synapse of the network, with its weight discretized.
+pub fn edges(net: &Network, scale: f64, report: &mut Report) -> Result<Vec<Edge>, NetlistError> {
+    let mut out = Vec::new();
+    for c in &net.connections {
+        let from_size = match c.from {
+            Node::Population(p) => net.populations[p].size,
+            Node::Source(s) => net.sources[s].size,
+        };
+        let to_size = net.populations[c.to].size;
+        let edge = |i: u32, j: u32, weight, delay| Edge { from: (c.from, i), to: (c.to, j), weight, delay };
+        match &c.wiring {
+            Wiring::OneToOne(w) => {
+                let w = discretize::weight(w, scale, &c.label, &c.loc, report)?;
+                out.extend((0..from_size).map(|i| edge(i, i, w, c.delay)));
+            }
+            Wiring::AllToAll(w) => {
+                let w = discretize::weight(w, scale, &c.label, &c.loc, report)?;
+                out.extend(
+                    (0..from_size).flat_map(|i| (0..to_size).map(move |j| (i, j))).map(|(i, j)| edge(i, j, w, c.delay)),
+                );
+            }
+            Wiring::Explicit(list) => {
+                let ws = discretize::synapse_weights(list, scale, &c.label, &c.loc, report)?;
+                out.extend(list.iter().zip(ws).map(|(s, w)| edge(s.pre, s.post, w, s.delay)));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Compiles a resolved network into a validated image.
 pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
     let scale = discretize::choose_scale(net);
@@ -43,22 +74,28 @@ pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
         .iter()
         .map(|p| discretize::dynamics(&p.dynamics, scale, &format!("population '{}'", p.name), &p.loc, &mut report))
         .collect::<Result<_, _>>()?;
-    let weights: Vec<ChipWeight> = net
-        .connections
-        .iter()
-        .map(|c| discretize::weight(&c.weight, scale, &c.label, &c.loc, &mut report))
-        .collect::<Result<_, _>>()?;
-    let edges = place::edges(net, &weights);
+    let edges = edges(net, scale, &mut report)?;
     let layout = place::place(net, &dynamics, &edges)?;
     let children = place::children(net);
 
     let mut image = Image::new(net.name.clone(), net.chips);
-    let mut cores: Vec<CoreImage> = (0..layout.cores).map(|c| CoreImage::new(core_addr(c))).collect();
+    // Board core number → index in `cores`.
+    let index: BTreeMap<usize, usize> = layout.cores.keys().enumerate().map(|(k, &c)| (c, k)).collect();
+    let mut cores: Vec<CoreImage> = layout
+        .cores
+        .iter()
+        .map(|(&c, shared)| CoreImage {
+            pos_vm_limit: shared.pos_vm_limit,
+            neg_vm_limit: shared.neg_vm_limit,
+            delay_slots: shared.delay_slots,
+            ..CoreImage::new(core_addr(c))
+        })
+        .collect();
     // Compartments, in slot order on each core.
-    let mut by_slot: Vec<BTreeMap<u16, (usize, u32)>> = vec![BTreeMap::new(); layout.cores];
+    let mut by_slot: Vec<BTreeMap<u16, (usize, u32)>> = vec![BTreeMap::new(); cores.len()];
     for (p, slots) in layout.slots.iter().enumerate() {
         for (i, s) in slots.iter().enumerate() {
-            by_slot[s.core].insert(s.cx, (p, i as u32));
+            by_slot[index[&s.core]].insert(s.cx, (p, i as u32));
         }
     }
     for (c, slots) in by_slot.iter().enumerate() {
@@ -71,25 +108,17 @@ pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
             core.compartments.push(CxCfg { bias_mant: d.bias_mant, bias_exp: d.bias_exp, cx_profile, vth_profile });
             let pop = &net.populations[p];
             let name = if pop.size == 1 { pop.name.clone() } else { format!("{}[{i}]", pop.name) };
-            image.symbols.push(Symbol { name, cx: CxAddr { core: core_addr(c), cx } });
+            image.symbols.push(Symbol { name, cx: CxAddr { core: cores[c].addr, cx } });
         }
-    }
-    // Delay slots and index width per core.
-    for (c, core) in cores.iter_mut().enumerate() {
-        let max_delay = edges
-            .iter()
-            .filter(|e| layout.slots[e.to.0][e.to.1 as usize].core == c)
-            .map(|e| e.delay)
-            .max()
-            .unwrap_or(0);
-        let need = max_delay as u16 + spec::DELAY_SLOTS_RESERVED;
-        core.delay_slots = *spec::DELAY_SLOTS_ALLOWED.iter().find(|&&s| s >= need).expect("delays ≤ 62 fit 64 slots");
     }
     // One input axon per (source compartment, target core), holding all its synapses there.
     let mut lists: BTreeMap<AxonKey, Vec<(Slot, ChipWeight, u8)>> = BTreeMap::new();
+    let mut kinds: Vec<Kinds> = vec![Kinds::default(); cores.len()];
     for e in &edges {
         let to = layout.slots[e.to.0][e.to.1 as usize];
-        lists.entry((to.core, e.from)).or_default().push((to, e.weight, e.delay));
+        let c = index[&to.core];
+        kinds[c].add(e.weight);
+        lists.entry((c, e.from)).or_default().push((to, e.weight, e.delay));
     }
     let mut axon_of: BTreeMap<AxonKey, u16> = BTreeMap::new();
     for ((core, from), syns) in &mut lists {
@@ -107,7 +136,7 @@ pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
             .map(|&(slot, w, delay)| {
                 let format = c.format(SynapseFormat {
                     weight_bits: spec::WEIGHT_MANT_BITS,
-                    sign: if w.mant < 0 { SignMode::Inhibitory } else { SignMode::Excitatory },
+                    sign: kinds[*core].sign_mode(w),
                     weight_exp: w.exp,
                     delay_bits,
                     compression: Compression::Sparse { index_bits },
@@ -124,11 +153,11 @@ pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
     }
     // Output axons from compartments; stimuli from spike sources.
     for (&(core, (from, i)), &axon) in &axon_of {
-        let target = AxonAddr { core: core_addr(core), axon };
+        let target = AxonAddr { core: cores[core].addr, axon };
         match from {
             Node::Population(p) => {
                 let src = layout.slots[p][i as usize];
-                cores[src.core].connect(src.cx, target);
+                cores[index[&src.core]].connect(src.cx, target);
             }
             Node::Source(s) => {
                 for &(time, _) in net.sources[s].spikes.iter().filter(|&&(_, n)| n == i) {
@@ -157,7 +186,7 @@ pub fn compile(net: &Network) -> Result<Compiled, NetlistError> {
             format!("does not fit the chip: {e}"),
         )
     })?;
-    Ok(Compiled { image, report })
+    Ok(Compiled { image, report, joints: net.joints.clone() })
 }
 
 /// Adds the SNIPs and the channels they declare, sized for the image's ports.

@@ -12,7 +12,7 @@
 use serde::Serialize;
 
 use crate::error::{Loc, NetlistError};
-use crate::netlist::{Dynamics, FloatDynamics, IntDynamics, Network, Weight};
+use crate::netlist::{Dynamics, FloatDynamics, IntDynamics, Network, Synapse, Weight, Wiring};
 use chip::spec;
 use chip::types::{BiasExp, BiasMant, Decay, RefractDelay, VthMant, WeightExp};
 
@@ -84,10 +84,14 @@ pub fn choose_scale(net: &Network) -> f64 {
             max_bias = max_bias.max(f.bias.abs());
         }
     }
+    let float = |w: &Weight| if let Weight::Float(w) = w { w.abs() } else { 0.0 };
     let max_w = net
         .connections
         .iter()
-        .filter_map(|c| if let Weight::Float(w) = c.weight { Some(w.abs()) } else { None })
+        .map(|c| match &c.wiring {
+            Wiring::OneToOne(w) | Wiring::AllToAll(w) => float(w),
+            Wiring::Explicit(list) => list.iter().map(|s| float(&s.weight)).fold(0f64, f64::max),
+        })
         .fold(0f64, f64::max);
     let bias_max = (spec::BIAS_MANT_MAX as f64) * f64::from(1u32 << spec::BIAS_EXP_MAX);
     let mut s = 1f64;
@@ -270,6 +274,39 @@ pub fn weight(
             Ok(ChipWeight { mant, exp: WeightExp::new(exp).map_err(|e| range_err(loc, element, e))? })
         }
     }
+}
+
+/// Converts the weights of an explicit connection. A synapse that cannot
+/// be stored is an error naming it; of those off by more than 1 %, the
+/// worst is reported, with how many there are.
+pub fn synapse_weights(
+    list: &[Synapse],
+    scale: f64,
+    element: &str,
+    loc: &Loc,
+    report: &mut Report,
+) -> Result<Vec<ChipWeight>, NetlistError> {
+    let mut scratch = Report::default();
+    let mut worst: Option<(usize, Deviation)> = None;
+    let mut off = 0usize;
+    let mut out = Vec::with_capacity(list.len());
+    for (k, s) in list.iter().enumerate() {
+        let name = || format!("{element}, synapse {} ({} → {})", k + 1, s.pre, s.post);
+        out.push(weight(&s.weight, scale, &name(), loc, &mut scratch)?);
+        if let Some(d) = scratch.deviations.pop() {
+            off += 1;
+            if worst.as_ref().is_none_or(|(_, w)| d.relative_error > w.relative_error) {
+                worst = Some((k, d));
+            }
+        }
+    }
+    if let Some((_, mut d)) = worst {
+        if off > 1 {
+            d.element = format!("{} (the worst of {off} synapses off by more than 1 %)", d.element);
+        }
+        report.deviations.push(d);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -13,9 +13,11 @@
 pub mod build;
 pub mod discretize;
 pub mod error;
+pub mod formats;
 pub mod netlist;
 pub mod place;
 pub mod report;
+pub mod weights;
 
 pub use build::{compile, Compiled};
 pub use error::{Loc, NetlistError};

@@ -11,6 +11,7 @@ use toml::Spanned;
 
 use crate::error::{Loc, NetlistError};
 use chip::tree::{JoinOp, StackOut};
+use chip::types::{NegVmLimit, PosVmLimit};
 
 // ---- the file as written ---------------------------------------------------
 
@@ -30,6 +31,8 @@ struct FileSpec {
     input: Vec<Spanned<PortSpec>>,
     #[serde(default)]
     output: Vec<Spanned<PortSpec>>,
+    #[serde(default)]
+    joint: Vec<Spanned<JointSpec>>,
 }
 
 #[derive(Deserialize)]
@@ -83,6 +86,10 @@ struct PopulationSpec {
     join: Option<JoinOp>,
     spiking: Option<bool>,
     saturate: Option<bool>,
+    // Per-core registers and placement.
+    pos_vm_limit: Option<i64>,
+    neg_vm_limit: Option<i64>,
+    core: Option<i64>,
 }
 
 /// How integer decays in a netlist are to be read (spec §9).
@@ -129,6 +136,10 @@ struct ConnectionSpec {
     delay: Option<i64>,
     #[serde(default)]
     pattern: Option<Pattern>,
+    /// Explicit synapses: `[pre, post, weight]` or `[pre, post, weight, delay]`.
+    synapses: Option<Vec<Spanned<Vec<f64>>>>,
+    /// Explicit synapses from a `.npy` or `.npz` file next to the netlist.
+    weights: Option<Spanned<String>>,
 }
 
 /// Which source neurons reach which targets.
@@ -146,6 +157,20 @@ pub enum Pattern {
 struct PortSpec {
     name: Spanned<String>,
     population: Spanned<String>,
+}
+
+/// One joint of an arm: which bias ports encode its error and rate, and
+/// which spike probes move it (docs/netlist.md, "Joints").
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointSpec {
+    prefix: Option<String>,
+    error_pos: Option<String>,
+    error_neg: Option<String>,
+    rate_pos: Option<String>,
+    rate_neg: Option<String>,
+    extensor: Option<String>,
+    flexor: Option<String>,
 }
 
 // ---- the resolved network ----------------------------------------------------
@@ -210,6 +235,12 @@ pub struct Population {
     pub spiking: bool,
     /// Whether a non-spiking compartment holds v at its threshold.
     pub saturate: bool,
+    /// The voltage ceiling of the cores it is placed on.
+    pub pos_vm_limit: PosVmLimit,
+    /// The voltage floor of the cores it is placed on.
+    pub neg_vm_limit: NegVmLimit,
+    /// The board core it must be placed on (chip = core / 128), if pinned.
+    pub core: Option<usize>,
     /// Where it was declared.
     pub loc: Loc,
 }
@@ -236,7 +267,7 @@ pub enum Node {
     Source(usize),
 }
 
-/// The weight of a connection in one of the two unit systems.
+/// The weight of a synapse in one of the two unit systems.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Weight {
     /// In voltage units per spike.
@@ -250,6 +281,30 @@ pub enum Weight {
     },
 }
 
+/// One synapse of an explicit connection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Synapse {
+    /// Source neuron (index in the source population or spike source).
+    pub pre: u32,
+    /// Target compartment (index in the target population).
+    pub post: u32,
+    /// Its weight.
+    pub weight: Weight,
+    /// Its delay in steps.
+    pub delay: u8,
+}
+
+/// Which source neurons reach which targets, with which weights.
+#[derive(Debug, Clone)]
+pub enum Wiring {
+    /// Source i to target i (equal sizes), all with one weight.
+    OneToOne(Weight),
+    /// Every source to every target, all with one weight.
+    AllToAll(Weight),
+    /// Listed synapses, each with its own weight and delay.
+    Explicit(Vec<Synapse>),
+}
+
 /// A set of synapses.
 #[derive(Debug, Clone)]
 pub struct Connection {
@@ -257,16 +312,51 @@ pub struct Connection {
     pub from: Node,
     /// Target population.
     pub to: usize,
-    /// Weight of each synapse.
-    pub weight: Weight,
-    /// Synaptic delay in steps.
-    pub delay: i64,
-    /// Which pairs are connected.
-    pub pattern: Pattern,
+    /// Which pairs are connected, and their weights.
+    pub wiring: Wiring,
+    /// Synaptic delay in steps of the pattern wirings (explicit synapses
+    /// carry their own).
+    pub delay: u8,
     /// Where it was declared.
     pub loc: Loc,
     /// `connection N` in its file, for messages.
     pub label: String,
+}
+
+impl Connection {
+    /// The one weight of a pattern wiring (`None` for explicit synapses).
+    pub fn pattern_weight(&self) -> Option<Weight> {
+        match self.wiring {
+            Wiring::OneToOne(w) | Wiring::AllToAll(w) => Some(w),
+            Wiring::Explicit(_) => None,
+        }
+    }
+
+    /// Sets the one weight of a pattern wiring; explicit synapses are left as they are.
+    pub fn set_pattern_weight(&mut self, w: Weight) {
+        if let Wiring::OneToOne(x) | Wiring::AllToAll(x) = &mut self.wiring {
+            *x = w;
+        }
+    }
+}
+
+/// The ports that carry one joint of an arm (full names, as in the image).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Joint {
+    /// Bias port driven by the position error when θ > θ_d.
+    pub error_pos: String,
+    /// Bias port driven by the position error when θ < θ_d.
+    pub error_neg: String,
+    /// Bias port driven by the joint's velocity when it increases.
+    pub rate_pos: String,
+    /// Bias port driven by the joint's velocity when it decreases.
+    pub rate_neg: String,
+    /// Spike probe whose spikes move the joint up (extensor, E).
+    pub extensor: String,
+    /// Spike probe whose spikes move the joint down (flexor, F).
+    pub flexor: String,
+    /// Where it was declared.
+    pub loc: Loc,
 }
 
 /// A named port: the compartments of one population.
@@ -307,6 +397,8 @@ pub struct Network {
     pub inputs: Vec<Port>,
     /// Host-read spike probes.
     pub outputs: Vec<Port>,
+    /// The arm's joints, in order, for the host's closed loop (may be empty).
+    pub joints: Vec<Joint>,
 }
 
 impl Network {
@@ -324,40 +416,101 @@ impl Network {
             connections: Vec::new(),
             inputs: Vec::new(),
             outputs: Vec::new(),
+            joints: Vec::new(),
         }
     }
 }
 
-/// Reads and resolves the netlist at `path` (and the netlists it instantiates).
-pub fn load(path: &Path) -> Result<Network, NetlistError> {
-    let mut net = Network::empty(path);
-    Resolver { net: &mut net, names: HashMap::new() }.file(path, "", true, &mut Vec::new())?;
-    check_tree_cycles(&net)?;
-    Ok(net)
+/// Where the resolver reads files (netlists and weight files) from.
+pub type ReadFile<'a> = &'a dyn Fn(&Path) -> std::io::Result<Vec<u8>>;
+
+/// Reads files from disk, refusing anything but regular files and anything
+/// larger than [`MAX_FILE_BYTES`].
+pub fn read_disk(path: &Path) -> std::io::Result<Vec<u8>> {
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file"));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{} bytes; netlist and weight files are at most {MAX_FILE_BYTES}", meta.len()),
+        ));
+    }
+    std::fs::read(path)
 }
 
-/// Parses netlist text as if read from `path`; instances resolve relative to
-/// `path`'s directory.
+/// Largest netlist or weight file read, in bytes.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+/// Deepest chain of `[[instance]]` files.
+pub const MAX_INSTANCE_DEPTH: usize = 32;
+/// Most compartments a network may declare: a full board's.
+pub const MAX_COMPARTMENTS: u64 =
+    (chip::spec::MAX_CHIPS * chip::spec::CORES_PER_CHIP * chip::spec::MAX_COMPARTMENTS) as u64;
+/// Most synapses a network may declare (far beyond what fits a board's
+/// synapse memory at 8-bit weights; a bound on what is allocated).
+pub const MAX_SYNAPSES: u64 = 1 << 28;
+/// Most spikes one spike source may list.
+pub const MAX_SOURCE_SPIKES: u64 = 1 << 24;
+
+/// Reads and resolves the netlist at `path` (and the netlists it instantiates).
+pub fn load(path: &Path) -> Result<Network, NetlistError> {
+    load_with(path, &read_disk)
+}
+
+/// Like [`load`], reading every file through `read`.
+pub fn load_with(path: &Path, read: ReadFile) -> Result<Network, NetlistError> {
+    let mut net = Network::empty(path);
+    Resolver::new(&mut net, read).file(path, "", true, &mut Vec::new())?;
+    finish(net)
+}
+
+/// Parses netlist text as if read from `path`; instances and weight files
+/// resolve relative to `path`'s directory, on disk.
 pub fn parse_str(path: &Path, text: &str) -> Result<Network, NetlistError> {
     let mut net = Network::empty(path);
-    Resolver { net: &mut net, names: HashMap::new() }.text(path, text, "", true, &mut vec![path.to_path_buf()])?;
+    Resolver::new(&mut net, &read_disk).text(path, text, "", true, &mut vec![path.to_path_buf()])?;
+    finish(net)
+}
+
+fn finish(net: Network) -> Result<Network, NetlistError> {
     check_tree_cycles(&net)?;
+    check_joints(&net)?;
     Ok(net)
 }
 
 struct Resolver<'a> {
     net: &'a mut Network,
+    read: ReadFile<'a>,
     /// Full name → node, for reference resolution.
     names: HashMap<String, Node>,
+    /// Compartments and synapses declared so far, against the bounds.
+    compartments: u64,
+    synapses: u64,
 }
 
-impl Resolver<'_> {
+fn whole_file(path: &Path) -> Loc {
+    Loc { file: path.to_path_buf(), line: 1, column: 1 }
+}
+
+impl<'a> Resolver<'a> {
+    fn new(net: &'a mut Network, read: ReadFile<'a>) -> Self {
+        Resolver { net, read, names: HashMap::new(), compartments: 0, synapses: 0 }
+    }
+
     fn file(&mut self, path: &Path, prefix: &str, top: bool, stack: &mut Vec<PathBuf>) -> Result<(), NetlistError> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let bytes = (self.read)(path).map_err(|e| {
             NetlistError::new(
                 &Loc { file: path.to_path_buf(), line: 0, column: 0 },
                 "",
                 format!("cannot read the netlist: {e}"),
+            )
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            NetlistError::new(
+                &whole_file(path),
+                "",
+                format!("is not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
             )
         })?;
         stack.push(path.to_path_buf());
@@ -421,31 +574,46 @@ impl Resolver<'_> {
             }
         }
         // Instances first, so this file's connections can reach into them.
+        let joints_before = self.net.joints.len();
         for inst in &spec.instance {
             let i = inst.get_ref();
             let loc = at(inst.span().start);
+            let element = format!("instance '{}'", i.name.get_ref());
             check_name(i.name.get_ref(), &at(i.name.span().start), "instance")?;
             let child = path.parent().unwrap_or(Path::new(".")).join(i.netlist.get_ref());
             if stack.iter().any(|p| same_file(p, &child)) {
+                return Err(NetlistError::new(&loc, element, format!("{} includes itself", child.display())));
+            }
+            if stack.len() >= MAX_INSTANCE_DEPTH {
                 return Err(NetlistError::new(
                     &loc,
-                    format!("instance '{}'", i.name.get_ref()),
-                    format!("{} includes itself", child.display()),
+                    element,
+                    format!("instances nest deeper than {MAX_INSTANCE_DEPTH} files"),
                 ));
             }
-            if !child.exists() {
-                return Err(NetlistError::new(
+            let bytes = (self.read)(&child).map_err(|e| {
+                NetlistError::new(
                     &at(i.netlist.span().start),
-                    format!("instance '{}'", i.name.get_ref()),
-                    format!("netlist {} does not exist", child.display()),
-                ));
-            }
-            self.file(&child, &format!("{prefix}{}.", i.name.get_ref()), false, stack)?;
+                    element.clone(),
+                    format!("cannot read {}: {e}", child.display()),
+                )
+            })?;
+            let text = String::from_utf8(bytes).map_err(|_| {
+                NetlistError::new(
+                    &at(i.netlist.span().start),
+                    element,
+                    format!("{} is not UTF-8 text", child.display()),
+                )
+            })?;
+            stack.push(child.clone());
+            let r = self.text(&child, &text, &format!("{prefix}{}.", i.name.get_ref()), false, stack);
+            stack.pop();
+            r?;
         }
         self.populations(&spec, prefix, &at)?;
         self.sources(&spec, prefix, &at)?;
         for (k, c) in spec.connection.iter().enumerate() {
-            self.connection(c, k, prefix, &at)?;
+            self.connection(c, k, prefix, path, &at)?;
         }
         for (kind, ports) in [("input", &spec.input), ("output", &spec.output)] {
             for p in ports {
@@ -455,6 +623,14 @@ impl Resolver<'_> {
                     return Err(NetlistError::new(&port.loc, format!("{kind} '{}'", port.name), "is declared twice"));
                 }
                 list.push(port);
+            }
+        }
+        // A file's own joints replace those of its instances.
+        if !spec.joint.is_empty() {
+            self.net.joints.truncate(joints_before);
+            for (k, j) in spec.joint.iter().enumerate() {
+                let joint = joint(j.get_ref(), prefix, &at(j.span().start), k)?;
+                self.net.joints.push(joint);
             }
         }
         Ok(())
@@ -483,7 +659,48 @@ impl Resolver<'_> {
             if size == 0 {
                 return Err(NetlistError::new(&loc, element, "size must be at least 1"));
             }
+            self.compartments += u64::from(size);
+            if self.compartments > MAX_COMPARTMENTS {
+                return Err(NetlistError::new(
+                    &loc,
+                    element,
+                    format!(
+                        "size {size} brings the network to {} compartments; a board of {} chips holds {MAX_COMPARTMENTS}",
+                        self.compartments,
+                        chip::spec::MAX_CHIPS
+                    ),
+                ));
+            }
             let dynamics = population_dynamics(ps, self.net.dt_ms, &loc, &element)?;
+            let register = |v: Option<i64>, default: u8, max: u8, key: &str| -> Result<u8, NetlistError> {
+                match v {
+                    None => Ok(default),
+                    Some(x) if (0..=i64::from(max)).contains(&x) => Ok(x as u8),
+                    Some(x) => {
+                        Err(NetlistError::new(&loc, element.clone(), format!("{key} = {x} is outside 0..={max}")))
+                    }
+                }
+            };
+            let pos =
+                register(ps.pos_vm_limit, chip::spec::POS_VM_LIMIT_MAX, chip::spec::POS_VM_LIMIT_MAX, "pos_vm_limit")?;
+            let neg =
+                register(ps.neg_vm_limit, chip::spec::NEG_VM_LIMIT_MAX, chip::spec::NEG_VM_LIMIT_MAX, "neg_vm_limit")?;
+            let board = i64::from(self.net.chips) * chip::spec::CORES_PER_CHIP as i64;
+            let core = match ps.core {
+                None => None,
+                Some(c) if (0..board).contains(&c) => Some(c as usize),
+                Some(c) => {
+                    return Err(NetlistError::new(
+                        &loc,
+                        element,
+                        format!(
+                            "core = {c} is not on the board: {} chip(s) have cores 0..={}",
+                            self.net.chips,
+                            board - 1
+                        ),
+                    ))
+                }
+            };
             let spiking = ps.spiking.unwrap_or(true);
             if ps.saturate == Some(true) && spiking {
                 return Err(NetlistError::new(&loc, element, "saturate = true needs spiking = false"));
@@ -507,6 +724,9 @@ impl Resolver<'_> {
                 join,
                 spiking,
                 saturate: ps.saturate.unwrap_or(false),
+                pos_vm_limit: PosVmLimit::new(pos).expect("checked above"),
+                neg_vm_limit: NegVmLimit::new(neg).expect("checked above"),
+                core,
                 loc,
             });
         }
@@ -536,8 +756,14 @@ impl Resolver<'_> {
             }
             self.net.populations[idx].parent = Some(pi);
         }
+        let mut child_count = vec![0usize; self.net.populations.len() - first];
+        for c in &self.net.populations[first..] {
+            if let Some(pi) = c.parent {
+                child_count[pi - first] += 1; // parents are in the same file
+            }
+        }
         for pi in first..self.net.populations.len() {
-            let children = self.net.populations.iter().filter(|c| c.parent == Some(pi)).count();
+            let children = child_count[pi - first];
             if children > 2 {
                 let p = &self.net.populations[pi];
                 return Err(NetlistError::new(
@@ -559,6 +785,17 @@ impl Resolver<'_> {
             let size = ss.size.unwrap_or(1);
             if size == 0 {
                 return Err(NetlistError::new(&loc, format!("source '{name}'"), "size must be at least 1"));
+            }
+            let count = u64::from(size) * ss.times.len() as u64 + ss.spikes.len() as u64;
+            if count > MAX_SOURCE_SPIKES {
+                return Err(NetlistError::new(
+                    &loc,
+                    format!("source '{name}'"),
+                    format!(
+                        "{count} spikes ({size} neurons × {} times); a source holds at most {MAX_SOURCE_SPIKES}",
+                        ss.times.len()
+                    ),
+                ));
             }
             let mut spikes: Vec<(u32, u32)> = ss.times.iter().flat_map(|&t| (0..size).map(move |i| (t, i))).collect();
             spikes.extend(ss.spikes.iter().map(|&[t, i]| (t, i)));
@@ -588,11 +825,13 @@ impl Resolver<'_> {
         c: &Spanned<ConnectionSpec>,
         k: usize,
         prefix: &str,
+        path: &Path,
         at: &dyn Fn(usize) -> Loc,
     ) -> Result<(), NetlistError> {
         let cs = c.get_ref();
         let loc = at(c.span().start);
         let label = format!("connection {} ({} → {})", k + 1, cs.from.get_ref(), cs.to.get_ref());
+        let err = |rule: String| NetlistError::new(&loc, label.clone(), rule);
         let resolve = |r: &Spanned<String>| -> Result<Node, NetlistError> {
             self.names.get(&format!("{prefix}{}", r.get_ref())).copied().ok_or_else(|| {
                 NetlistError::new(
@@ -613,47 +852,90 @@ impl Resolver<'_> {
                 ))
             }
         };
-        let weight = match (cs.weight, cs.weight_mant, cs.weight_exp) {
-            (Some(w), None, None) => {
-                if !w.is_finite() {
-                    return Err(NetlistError::new(&loc, label, format!("weight {w} is not a finite number")));
-                }
-                Weight::Float(w)
-            }
-            (None, Some(mant), exp) => Weight::Int { mant, exp: exp.unwrap_or(0) },
-            (None, None, _) => {
-                return Err(NetlistError::new(&loc, label, "needs a weight (physical) or weight_mant (chip units)"))
-            }
-            _ => {
-                return Err(NetlistError::new(
-                    &loc,
-                    label,
-                    "mixes weight (physical) with weight_mant/weight_exp (chip units)",
-                ))
-            }
-        };
         let delay = cs.delay.unwrap_or(0);
         if !(0..=chip::spec::DELAY_MAX as i64).contains(&delay) {
-            return Err(NetlistError::new(
-                &loc,
-                label,
-                format!("delay {delay} is outside 0..={} steps", chip::spec::DELAY_MAX),
-            ));
+            return Err(err(format!("delay {delay} is outside 0..={} steps", chip::spec::DELAY_MAX)));
         }
+        let delay = delay as u8;
         let from_size = match from {
             Node::Population(p) => self.net.populations[p].size,
             Node::Source(s) => self.net.sources[s].size,
         };
         let to_size = self.net.populations[to].size;
-        let pattern = cs.pattern.unwrap_or(if from_size == to_size { Pattern::OneToOne } else { Pattern::AllToAll });
-        if pattern == Pattern::OneToOne && from_size != to_size {
-            return Err(NetlistError::new(
-                &loc,
-                label,
-                format!("one_to_one needs equal sizes ({from_size} → {to_size})"),
-            ));
+        let explicit = cs.synapses.is_some() || cs.weights.is_some();
+        let wiring = if explicit {
+            if cs.synapses.is_some() && cs.weights.is_some() {
+                return Err(err("give synapses (inline) or weights (a file), not both".into()));
+            }
+            if cs.pattern.is_some() || cs.weight.is_some() || cs.weight_mant.is_some() {
+                return Err(err(
+                    "explicit synapses carry their own weights: pattern, weight and weight_mant do not apply \
+                     (weight_exp = E reads the weights as mantissas)"
+                        .into(),
+                ));
+            }
+            let units = match cs.weight_exp {
+                None => Units::Physical,
+                Some(e) if (chip::spec::WEIGHT_EXP_MIN as i64..=chip::spec::WEIGHT_EXP_MAX as i64).contains(&e) => {
+                    Units::Mantissa(e)
+                }
+                Some(e) => {
+                    return Err(err(format!(
+                        "weight_exp = {e} is outside {}..={}",
+                        chip::spec::WEIGHT_EXP_MIN,
+                        chip::spec::WEIGHT_EXP_MAX
+                    )))
+                }
+            };
+            let shape = Shape { pre: from_size, post: to_size, delay, units };
+            let synapses = match (&cs.synapses, &cs.weights) {
+                (Some(list), _) => inline_synapses(list, &shape, &label, at)?,
+                (_, Some(file)) => {
+                    let file_path = path.parent().unwrap_or(Path::new(".")).join(file.get_ref());
+                    let floc = at(file.span().start);
+                    crate::weights::read(&file_path, self.read, &shape)
+                        .map_err(|rule| NetlistError::new(&floc, label.clone(), rule))?
+                }
+                (None, None) => unreachable!("explicit means one of the two"),
+            };
+            Wiring::Explicit(synapses)
+        } else {
+            let weight = match (cs.weight, cs.weight_mant, cs.weight_exp) {
+                (Some(w), None, None) => {
+                    if !w.is_finite() {
+                        return Err(err(format!("weight {w} is not a finite number")));
+                    }
+                    Weight::Float(w)
+                }
+                (None, Some(mant), exp) => Weight::Int { mant, exp: exp.unwrap_or(0) },
+                (None, None, _) => {
+                    return Err(err("needs a weight (physical), weight_mant (chip units), synapses or weights".into()))
+                }
+                _ => return Err(err("mixes weight (physical) with weight_mant/weight_exp (chip units)".into())),
+            };
+            let pattern =
+                cs.pattern.unwrap_or(if from_size == to_size { Pattern::OneToOne } else { Pattern::AllToAll });
+            match pattern {
+                Pattern::OneToOne if from_size != to_size => {
+                    return Err(err(format!("one_to_one needs equal sizes ({from_size} → {to_size})")));
+                }
+                Pattern::OneToOne => Wiring::OneToOne(weight),
+                Pattern::AllToAll => Wiring::AllToAll(weight),
+            }
+        };
+        let count = match &wiring {
+            Wiring::OneToOne(_) => u64::from(from_size),
+            Wiring::AllToAll(_) => u64::from(from_size) * u64::from(to_size),
+            Wiring::Explicit(list) => list.len() as u64,
+        };
+        self.synapses += count;
+        if self.synapses > MAX_SYNAPSES {
+            return Err(err(format!(
+                "{count} synapses bring the network to {}; a netlist holds at most {MAX_SYNAPSES}",
+                self.synapses
+            )));
         }
-        self.net.connections.push(Connection { from, to, weight, delay, pattern, loc, label });
+        self.net.connections.push(Connection { from, to, wiring, delay, loc, label });
         Ok(())
     }
 
@@ -707,6 +989,151 @@ fn check_name(name: &str, loc: &Loc, kind: &str) -> Result<(), NetlistError> {
     Ok(())
 }
 
+/// How explicit weights are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Units {
+    /// Voltage units per spike (discretized like `weight`).
+    Physical,
+    /// Integer mantissas at this weight exponent (chip units).
+    Mantissa(i64),
+}
+
+/// What explicit synapses are checked against.
+#[derive(Debug, Clone, Copy)]
+pub struct Shape {
+    /// Source neurons.
+    pub pre: u32,
+    /// Target compartments.
+    pub post: u32,
+    /// Delay of synapses that give none.
+    pub delay: u8,
+    /// How the weights are written.
+    pub units: Units,
+}
+
+impl Shape {
+    /// Checks one synapse and turns it into a [`Synapse`]; `what` names it.
+    pub fn synapse(&self, pre: f64, post: f64, weight: f64, delay: Option<f64>) -> Result<Synapse, String> {
+        let index = |x: f64, n: u32, side: &str| -> Result<u32, String> {
+            if x.fract() == 0.0 && x >= 0.0 && x < f64::from(n) {
+                Ok(x as u32)
+            } else {
+                Err(format!("{side} index {x} is not a neuron of the {n} on that side"))
+            }
+        };
+        let pre = index(pre, self.pre, "pre")?;
+        let post = index(post, self.post, "post")?;
+        if !weight.is_finite() {
+            return Err(format!("weight {weight} is not a finite number"));
+        }
+        let weight = match self.units {
+            Units::Physical => Weight::Float(weight),
+            Units::Mantissa(exp) => {
+                if weight.fract() != 0.0 || !(-256.0..=255.0).contains(&weight) {
+                    return Err(format!("weight mantissa {weight} is not an integer in −256..=255"));
+                }
+                Weight::Int { mant: weight as i64, exp }
+            }
+        };
+        let delay = match delay {
+            None => self.delay,
+            Some(d) if d.fract() == 0.0 && (0.0..=f64::from(chip::spec::DELAY_MAX)).contains(&d) => d as u8,
+            Some(d) => {
+                return Err(format!("delay {d} is not a whole number of steps in 0..={}", chip::spec::DELAY_MAX))
+            }
+        };
+        Ok(Synapse { pre, post, weight, delay })
+    }
+}
+
+fn inline_synapses(
+    list: &[Spanned<Vec<f64>>],
+    shape: &Shape,
+    label: &str,
+    at: &dyn Fn(usize) -> Loc,
+) -> Result<Vec<Synapse>, NetlistError> {
+    if list.len() as u64 > MAX_SYNAPSES {
+        return Err(NetlistError::new(&at(0), label, format!("more than {MAX_SYNAPSES} synapses")));
+    }
+    list.iter()
+        .enumerate()
+        .map(|(k, entry)| {
+            let e = entry.get_ref();
+            let r = match e[..] {
+                [pre, post, w] => shape.synapse(pre, post, w, None),
+                [pre, post, w, d] => shape.synapse(pre, post, w, Some(d)),
+                _ => Err(format!(
+                    "has {} numbers; a synapse is [pre, post, weight] or [pre, post, weight, delay]",
+                    e.len()
+                )),
+            };
+            r.map_err(|rule| NetlistError::new(&at(entry.span().start), format!("{label}, synapse {}", k + 1), rule))
+        })
+        .collect()
+}
+
+fn joint(j: &JointSpec, prefix: &str, loc: &Loc, k: usize) -> Result<Joint, NetlistError> {
+    let element = format!("joint {}", k + 1);
+    let named = [&j.error_pos, &j.error_neg, &j.rate_pos, &j.rate_neg, &j.extensor, &j.flexor];
+    let defaults = ["eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg", "e", "f"];
+    let given = named.iter().filter(|n| n.is_some()).count();
+    let names: Vec<String> = match (&j.prefix, given) {
+        (Some(p), 0) => defaults.iter().map(|d| format!("{prefix}{p}{d}")).collect(),
+        (None, 6) => named.iter().map(|n| format!("{prefix}{}", n.as_deref().unwrap_or_default())).collect(),
+        (Some(_), _) => {
+            return Err(NetlistError::new(loc, element, "give prefix or the six port names, not both"));
+        }
+        (None, _) => {
+            return Err(NetlistError::new(
+                loc,
+                element,
+                "needs prefix, or all of error_pos, error_neg, rate_pos, rate_neg, extensor and flexor",
+            ))
+        }
+    };
+    let [error_pos, error_neg, rate_pos, rate_neg, extensor, flexor]: [String; 6] =
+        names.try_into().expect("six names");
+    Ok(Joint { error_pos, error_neg, rate_pos, rate_neg, extensor, flexor, loc: loc.clone() })
+}
+
+/// Every joint's ports are ports of the network: inputs for the four
+/// encodings, outputs for E and F (`name` or `name[i]` of a larger port).
+fn check_joints(net: &Network) -> Result<(), NetlistError> {
+    let has = |ports: &[Port], name: &str| {
+        ports.iter().any(|p| {
+            let size = net.populations[p.population].size;
+            if size == 1 {
+                p.name == name
+            } else {
+                name.strip_prefix(p.name.as_str())
+                    .and_then(|r| r.strip_prefix('['))
+                    .and_then(|r| r.strip_suffix(']'))
+                    .and_then(|i| i.parse::<u32>().ok())
+                    .is_some_and(|i| i < size)
+            }
+        })
+    };
+    for (k, j) in net.joints.iter().enumerate() {
+        let element = format!("joint {}", k + 1);
+        for (key, name) in [
+            ("error_pos", &j.error_pos),
+            ("error_neg", &j.error_neg),
+            ("rate_pos", &j.rate_pos),
+            ("rate_neg", &j.rate_neg),
+        ] {
+            if !has(&net.inputs, name) {
+                return Err(NetlistError::new(&j.loc, element, format!("{key} '{name}' is not an [[input]] port")));
+            }
+        }
+        for (key, name) in [("extensor", &j.extensor), ("flexor", &j.flexor)] {
+            if !has(&net.outputs, name) {
+                return Err(NetlistError::new(&j.loc, element, format!("{key} '{name}' is not an [[output]] port")));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn population_dynamics(ps: &PopulationSpec, dt_ms: f64, loc: &Loc, element: &str) -> Result<Dynamics, NetlistError> {
     let physical = [
         ("tau_u_ms", ps.tau_u_ms.is_some()),
@@ -734,10 +1161,36 @@ fn population_dynamics(ps: &PopulationSpec, dt_ms: f64, loc: &Loc, element: &str
     }
     if h.is_some() {
         let conv = ps.decay_convention.unwrap_or_default();
-        let (du, dv) = (ps.decay_u.unwrap_or(0), ps.decay_v.unwrap_or(0));
+        // Each key's range in the convention it is written in, and the register it becomes.
+        let max = i64::from(chip::spec::DECAY_MAX);
+        let register = |key: &str, value: Option<i64>, lo: i64, hi: i64, offset: i64, why: &str| match value {
+            None => Ok(0),
+            Some(x) if (lo..=hi).contains(&x) => Ok(x - offset),
+            Some(x) => Err(err(format!("{key} = {x} is outside {lo}..={hi} ({why})"))),
+        };
         let (decay_u, decay_v) = match conv {
-            DecayConvention::Register => (du, dv),
-            DecayConvention::Nxsdk => (du - 1, dv),
+            DecayConvention::Register => (
+                register("decay_u", ps.decay_u, 0, max, 0, "a 12-bit register")?,
+                register("decay_v", ps.decay_v, 0, max, 0, "a 12-bit register")?,
+            ),
+            DecayConvention::Nxsdk => (
+                register(
+                    "decay_u",
+                    ps.decay_u,
+                    1,
+                    max + 1,
+                    1,
+                    "NxSDK's current decay: the chip adds 1 to the register, so u always decays by at least 1/4096",
+                )?,
+                register(
+                    "decay_v",
+                    ps.decay_v,
+                    0,
+                    max,
+                    0,
+                    "NxSDK's voltage decay is the 12-bit register itself; 4095 is the strongest",
+                )?,
+            ),
         };
         return Ok(Dynamics::Int(IntDynamics {
             decay_u,
@@ -778,20 +1231,37 @@ fn population_dynamics(ps: &PopulationSpec, dt_ms: f64, loc: &Loc, element: &str
 }
 
 fn check_tree_cycles(net: &Network) -> Result<(), NetlistError> {
-    for (i, p) in net.populations.iter().enumerate() {
-        let mut seen = vec![i];
-        let mut at = p.parent;
+    // Walk up from each population, marking the walk; a walk that meets
+    // itself is a cycle, one that meets a finished walk is not. Linear.
+    const NEW: u8 = 0;
+    const ON_WALK: u8 = 1;
+    const DONE: u8 = 2;
+    let mut state = vec![NEW; net.populations.len()];
+    for i in 0..net.populations.len() {
+        let mut walk: Vec<usize> = Vec::new();
+        let mut at = Some(i);
         while let Some(j) = at {
-            if seen.contains(&j) {
-                let names: Vec<&str> = seen.iter().map(|&k| net.populations[k].name.as_str()).collect();
-                return Err(NetlistError::new(
-                    &p.loc,
-                    format!("population '{}'", p.name),
-                    format!("is in a cycle of parents ({} → back)", names.join(" → ")),
-                ));
+            match state[j] {
+                DONE => break,
+                ON_WALK => {
+                    let p = &net.populations[j];
+                    let start = walk.iter().position(|&k| k == j).unwrap_or(0);
+                    let names: Vec<&str> = walk[start..].iter().map(|&k| net.populations[k].name.as_str()).collect();
+                    return Err(NetlistError::new(
+                        &p.loc,
+                        format!("population '{}'", p.name),
+                        format!("is in a cycle of parents ({} → back)", names.join(" → ")),
+                    ));
+                }
+                _ => {
+                    state[j] = ON_WALK;
+                    walk.push(j);
+                    at = net.populations[j].parent;
+                }
             }
-            seen.push(j);
-            at = net.populations[j].parent;
+        }
+        for k in walk {
+            state[k] = DONE;
         }
     }
     Ok(())

@@ -14,13 +14,15 @@
 //!    chip updates runs of plain compartments with a vectorized kernel, and
 //!    plain compartments never touch the stack, so this changes nothing else.
 
-use std::collections::{BTreeSet, HashMap, HashSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
 
 use crate::discretize::{ChipDynamics, ChipWeight};
 use crate::error::NetlistError;
-use crate::netlist::{Network, Node, Pattern};
+use crate::formats::Kinds;
+use crate::netlist::{Network, Node};
 use chip::spec;
 use chip::tree::{JoinOp, StackIn, ThresholdBehavior};
+use chip::types::{NegVmLimit, PosVmLimit};
 use chip::CxProfile;
 
 /// Where one compartment goes.
@@ -37,8 +39,20 @@ pub struct Slot {
 pub struct Layout {
     /// `slots[p][i]`: compartment i of population p.
     pub slots: Vec<Vec<Slot>>,
-    /// Cores in use.
-    pub cores: usize,
+    /// The board cores in use, ascending, with what they share.
+    pub cores: BTreeMap<usize, CoreShared>,
+}
+
+/// What a core's compartments share: the voltage limits, and the delay
+/// slots its longest incoming delay needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoreShared {
+    /// Voltage ceiling.
+    pub pos_vm_limit: PosVmLimit,
+    /// Voltage floor.
+    pub neg_vm_limit: NegVmLimit,
+    /// Dendritic accumulator slots per compartment.
+    pub delay_slots: u16,
 }
 
 /// One synapse, before placement.
@@ -54,23 +68,10 @@ pub struct Edge {
     pub delay: u8,
 }
 
-/// Every synapse of the network.
-pub fn edges(net: &Network, weights: &[ChipWeight]) -> Vec<Edge> {
-    let mut out = Vec::new();
-    for (c, w) in net.connections.iter().zip(weights) {
-        let from_size = match c.from {
-            Node::Population(p) => net.populations[p].size,
-            Node::Source(s) => net.sources[s].size,
-        };
-        let to_size = net.populations[c.to].size;
-        let mut push =
-            |i: u32, j: u32| out.push(Edge { from: (c.from, i), to: (c.to, j), weight: *w, delay: c.delay as u8 });
-        match c.pattern {
-            Pattern::OneToOne => (0..from_size).for_each(|i| push(i, i)),
-            Pattern::AllToAll => (0..from_size).for_each(|i| (0..to_size).for_each(|j| push(i, j))),
-        }
-    }
-    out
+/// The delay slots a core needs for delays up to `max_delay`.
+pub fn delay_slots(max_delay: u8) -> u16 {
+    let need = max_delay as u16 + spec::DELAY_SLOTS_RESERVED;
+    *spec::DELAY_SLOTS_ALLOWED.iter().find(|&&s| s >= need).expect("delays ≤ 62 fit 64 slots")
 }
 
 /// What a core holds so far, to check limits as units are added.
@@ -81,9 +82,10 @@ struct CoreFill {
     thresholds: BTreeSet<u32>,
     /// Source compartment → synapses into this core (each is one input axon).
     axons: HashMap<(Node, u32), usize>,
-    formats: BTreeSet<(bool, i8)>,
+    kinds: Kinds,
     /// Synapse-memory words of `axons`, kept current as synapses are added.
     words: u64,
+    max_delay: u8,
 }
 
 impl CoreFill {
@@ -96,24 +98,39 @@ impl CoreFill {
         (segs * spec::SEGMENT_HEADER_BITS as u64 + n as u64 * bits).div_ceil(spec::SYNAPSE_WORD_BITS as u64) + segs
     }
 
-    fn add_synapse(&mut self, from: (Node, u32)) {
-        let n = self.axons.entry(from).or_default();
+    fn add_synapse(&mut self, e: &Edge) {
+        let n = self.axons.entry(e.from).or_default();
         let before = if *n == 0 { 0 } else { Self::axon_words(*n) };
         *n += 1;
         self.words += Self::axon_words(*n) - before;
+        self.kinds.add(e.weight);
+        self.max_delay = self.max_delay.max(e.delay);
     }
 
-    fn fits(&self) -> Option<(&'static str, usize, usize)> {
+    /// The first limit the core breaks: (name, used, available).
+    fn breaks(&self) -> Option<(&'static str, usize, usize)> {
         let checks = [
             ("compartments", self.compartments, spec::MAX_COMPARTMENTS),
             ("compartment profiles", self.profiles.len(), spec::MAX_CX_PROFILES),
             ("threshold profiles", self.thresholds.len(), spec::MAX_VTH_PROFILES),
             ("input axons", self.axons.len(), spec::MAX_INPUT_AXONS),
-            ("synapse formats", self.formats.len(), spec::MAX_SYNAPSE_FORMATS),
+            ("synapse formats", self.kinds.formats(), spec::MAX_SYNAPSE_FORMATS),
             ("synapse memory (64-bit words)", self.words as usize, spec::SYNAPSE_MEMORY_WORDS as usize),
+            (
+                "dendritic accumulators (compartments × delay slots)",
+                self.compartments * delay_slots(self.max_delay) as usize,
+                spec::DELAY_ACCUMULATORS as usize,
+            ),
         ];
         checks.into_iter().find(|&(_, used, max)| used > max)
     }
+}
+
+/// A core being filled: its board number, what it holds, its compartments.
+struct OpenCore {
+    core: usize,
+    fill: CoreFill,
+    limits: (PosVmLimit, NegVmLimit),
 }
 
 /// The compartments of tree instance `i` rooted at population `root`, children first.
@@ -129,24 +146,18 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
     let n = net.populations.len();
     let children = children(net);
     let profiles: Vec<CxProfile> = (0..n).map(|p| profile(net, &children, p, &dynamics[p])).collect();
+    let root: Vec<usize> = (0..n).map(|p| root_of(net, p)).collect();
     // Breadth-first order of tree roots over the (undirected) connection graph.
-    let root_of = |mut p: usize| {
-        while let Some(q) = net.populations[p].parent {
-            p = q;
-        }
-        p
-    };
     let mut adj = vec![BTreeSet::new(); n];
     for c in &net.connections {
         if let Node::Population(f) = c.from {
-            adj[root_of(f)].insert(root_of(c.to));
-            adj[root_of(c.to)].insert(root_of(f));
+            adj[root[f]].insert(root[c.to]);
+            adj[root[c.to]].insert(root[f]);
         }
     }
     let mut order = Vec::new();
     let mut seen = vec![false; n];
-    for start in 0..n {
-        let start = root_of(start);
+    for &start in &root {
         if seen[start] {
             continue;
         }
@@ -166,57 +177,176 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
     for e in edges {
         incoming.entry(e.to).or_default().push(e);
     }
-    // Fill cores unit by unit.
-    let mut assigned: Vec<Vec<(usize, u32)>> = vec![Vec::new()];
-    let mut fill = CoreFill::default();
-    for &root in &order {
-        for i in 0..net.populations[root].size {
+    let board = net.chips as usize * spec::CORES_PER_CHIP;
+    let total: u64 = net.populations.iter().map(|p| u64::from(p.size)).sum();
+    if total > (board * spec::MAX_COMPARTMENTS) as u64 {
+        return Err(too_big(net, total.div_ceil(spec::MAX_COMPARTMENTS as u64) as usize, board, "at least "));
+    }
+    let pinned: BTreeSet<usize> = net.populations.iter().filter_map(|p| p.core).collect();
+    // Open cores: one per pinned core, and one per set of voltage limits.
+    let mut open: BTreeMap<Group, OpenCore> = BTreeMap::new();
+    let mut closed: Vec<OpenCore> = Vec::new();
+    let mut next_free = 0usize;
+    let mut assigned: BTreeMap<usize, Vec<(usize, u32)>> = BTreeMap::new();
+    for &r in &order {
+        let (group, limits) = unit_group(net, &children, r)?;
+        for i in 0..net.populations[r].size {
             let mut unit = Vec::new();
-            unit_of(&children, root, i, &mut unit);
-            add_unit(&mut fill, &unit, &profiles, dynamics, &incoming);
-            if fill.fits().is_some() {
-                // Close this core and start the next one with the unit.
-                if !assigned.last().is_some_and(|a| a.is_empty()) {
-                    assigned.push(Vec::new());
-                }
-                fill = CoreFill::default();
-                add_unit(&mut fill, &unit, &profiles, dynamics, &incoming);
-                if let Some((limit, used, max)) = fill.fits() {
-                    let p = &net.populations[root];
+            unit_of(&children, r, i, &mut unit);
+            let core = loop {
+                let oc = match open.entry(group) {
+                    std::collections::btree_map::Entry::Occupied(o) => o.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(v) => {
+                        let core = match group {
+                            Group::Pinned(c) => c,
+                            Group::Free(..) => {
+                                while pinned.contains(&next_free) || assigned.contains_key(&next_free) {
+                                    next_free += 1;
+                                }
+                                next_free
+                            }
+                        };
+                        assigned.entry(core).or_default();
+                        v.insert(OpenCore { core, fill: CoreFill::default(), limits })
+                    }
+                };
+                if oc.limits != limits {
+                    let p = &net.populations[r];
                     return Err(NetlistError::new(
                         &p.loc,
                         format!("population '{}'", p.name),
-                        format!("compartment {i} alone needs {used} {limit}; a core has {max}"),
+                        format!(
+                            "is pinned to core {} with pos_vm_limit {} / neg_vm_limit {}, but the core's other \
+                             populations have {} / {}; a core has one pair",
+                            oc.core, limits.0, limits.1, oc.limits.0, oc.limits.1
+                        ),
                     ));
                 }
-            }
-            assigned.last_mut().expect("one core at least").extend(unit);
+                let fresh = oc.fill.compartments == 0;
+                let mut trial = std::mem::take(&mut oc.fill);
+                add_unit(&mut trial, &unit, &profiles, dynamics, &incoming);
+                match trial.breaks() {
+                    None => {
+                        oc.fill = trial;
+                        break oc.core;
+                    }
+                    Some((limit, used, max)) if fresh || matches!(group, Group::Pinned(_)) => {
+                        let p = &net.populations[r];
+                        let what = if fresh {
+                            format!("compartment {i} alone needs {used} {limit}; a core has {max}")
+                        } else {
+                            format!(
+                                "does not fit its pinned core {}: compartment {i} brings {limit} to {used} (of {max})",
+                                oc.core
+                            )
+                        };
+                        return Err(NetlistError::new(&p.loc, format!("population '{}'", p.name), what));
+                    }
+                    Some(_) => {
+                        // Close this core; the loop opens the next one for the unit.
+                        let full = open.remove(&group).expect("just used");
+                        closed.push(OpenCore {
+                            fill: rebuild(&assigned[&full.core], &profiles, dynamics, &incoming),
+                            ..full
+                        });
+                    }
+                }
+            };
+            assigned.get_mut(&core).expect("opened").extend(unit);
         }
     }
-    let cores = assigned.len();
-    let board = net.chips as usize * spec::CORES_PER_CHIP;
-    if cores > board {
-        let total: u32 = net.populations.iter().map(|p| p.size).sum();
-        return Err(NetlistError::new(
-            &crate::error::Loc { file: net.file.clone(), line: 1, column: 1 },
-            format!("network '{}'", net.name),
-            format!(
-                "does not fit: {total} compartments need {cores} cores; the board has {} chip(s) × {} = {board} cores",
-                net.chips,
-                spec::CORES_PER_CHIP
-            ),
-        ));
+    let mut fills: BTreeMap<usize, (CoreFill, (PosVmLimit, NegVmLimit))> = BTreeMap::new();
+    for oc in closed.into_iter().chain(open.into_values()) {
+        fills.insert(oc.core, (oc.fill, oc.limits));
+    }
+    let used = assigned.values().filter(|l| !l.is_empty()).count();
+    if assigned.keys().next_back().is_some_and(|&c| c >= board) {
+        return Err(too_big(net, used, board, ""));
     }
     let mut slots: Vec<Vec<Slot>> =
         net.populations.iter().map(|p| vec![Slot { core: 0, cx: 0 }; p.size as usize]).collect();
-    for (core, list) in assigned.iter_mut().enumerate() {
+    let mut cores = BTreeMap::new();
+    for (core, mut list) in assigned {
+        if list.is_empty() {
+            continue;
+        }
         // Rule 4: plain compartments first (stable, so trees stay children-first).
         list.sort_by_key(|&(p, _)| in_tree(net, &children, p));
         for (k, &(p, i)) in list.iter().enumerate() {
             slots[p][i as usize] = Slot { core, cx: k as u16 };
         }
+        let (fill, (pos, neg)) = &fills[&core];
+        cores.insert(
+            core,
+            CoreShared { pos_vm_limit: *pos, neg_vm_limit: *neg, delay_slots: delay_slots(fill.max_delay) },
+        );
     }
     Ok(Layout { slots, cores })
+}
+
+/// Which cores a unit may go to: its pinned core, or any core with its voltage limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Group {
+    Pinned(usize),
+    Free(PosVmLimit, NegVmLimit),
+}
+
+fn root_of(net: &Network, mut p: usize) -> usize {
+    while let Some(q) = net.populations[p].parent {
+        p = q;
+    }
+    p
+}
+
+/// The group of the tree rooted at `root`: every member agrees on its pin and limits.
+fn unit_group(
+    net: &Network,
+    children: &[Vec<usize>],
+    root: usize,
+) -> Result<(Group, (PosVmLimit, NegVmLimit)), NetlistError> {
+    let r = &net.populations[root];
+    let limits = (r.pos_vm_limit, r.neg_vm_limit);
+    let mut stack = vec![root];
+    while let Some(p) = stack.pop() {
+        let q = &net.populations[p];
+        if (q.pos_vm_limit, q.neg_vm_limit) != limits || (q.core.is_some() && q.core != r.core) {
+            return Err(NetlistError::new(
+                &q.loc,
+                format!("population '{}'", q.name),
+                format!(
+                    "is in the tree of '{}' but differs in core or voltage limits; a tree shares one core, so set them on the root",
+                    r.name
+                ),
+            ));
+        }
+        stack.extend(&children[p]);
+    }
+    Ok((r.core.map_or(Group::Free(limits.0, limits.1), Group::Pinned), limits))
+}
+
+/// The fill of a closed core, recounted from its compartments.
+fn rebuild(
+    list: &[(usize, u32)],
+    profiles: &[CxProfile],
+    dynamics: &[ChipDynamics],
+    incoming: &HashMap<(usize, u32), Vec<&Edge>>,
+) -> CoreFill {
+    let mut fill = CoreFill::default();
+    add_unit(&mut fill, list, profiles, dynamics, incoming);
+    fill
+}
+
+fn too_big(net: &Network, cores: usize, board: usize, bound: &str) -> NetlistError {
+    let total: u64 = net.populations.iter().map(|p| u64::from(p.size)).sum();
+    NetlistError::new(
+        &crate::error::Loc { file: net.file.clone(), line: 1, column: 1 },
+        format!("network '{}'", net.name),
+        format!(
+            "does not fit: {total} compartments need {bound}{cores} cores; the board has {} chip(s) × {} = {board} cores",
+            net.chips,
+            spec::CORES_PER_CHIP
+        ),
+    )
 }
 
 fn in_tree(net: &Network, children: &[Vec<usize>], p: usize) -> bool {
@@ -235,8 +365,7 @@ fn add_unit(
         fill.profiles.insert(profiles[p]);
         fill.thresholds.insert(dynamics[p].vth_mant.get());
         for e in incoming.get(&(p, i)).into_iter().flatten() {
-            fill.add_synapse(e.from);
-            fill.formats.insert((e.weight.mant < 0, e.weight.exp.get()));
+            fill.add_synapse(e);
         }
     }
 }

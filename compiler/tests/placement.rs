@@ -60,7 +60,7 @@ proptest! {
                 let declared: u32 = net.populations.iter().map(|p| p.size).sum();
                 prop_assert_eq!(placed, declared as usize);
                 let synapses: usize = c.image.cores.iter().map(|c| c.usage().synapses).sum();
-                let expected: usize = compiler::place::edges(&net, &vec![compiler::discretize::ChipWeight { mant: 1, exp: chip::types::WeightExp::new(0).unwrap() }; net.connections.len()]).len();
+                let expected: usize = compiler::build::edges(&net, c.report.scale, &mut Default::default()).unwrap().len();
                 prop_assert_eq!(synapses, expected);
             }
             // A network can legitimately be too big; it must say so, not break a limit.

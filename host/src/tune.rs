@@ -59,8 +59,8 @@ pub fn read_netlist(net: &Network) -> [f64; NETLIST.len()] {
                 Dynamics::Float(d) if names.contains(&split(&p.name).1) => Some(-net.dt_ms / d.d_v.ln()),
                 _ => None,
             }),
-            Target::Weight(pairs) => net.connections.iter().find_map(|c| match (c.from, c.weight) {
-                (Node::Population(from), Weight::Float(w)) if same_pair(net, from, c.to, pairs) => Some(w.abs()),
+            Target::Weight(pairs) => net.connections.iter().find_map(|c| match (c.from, c.pattern_weight()) {
+                (Node::Population(from), Some(Weight::Float(w))) if same_pair(net, from, c.to, pairs) => Some(w.abs()),
                 _ => None,
             }),
         };
@@ -90,9 +90,9 @@ pub fn apply_netlist(net: &Network, values: &[f64; NETLIST.len()]) -> Network {
             Target::Weight(pairs) => {
                 for k in 0..net.connections.len() {
                     let c = &net.connections[k];
-                    if let (Node::Population(from), Weight::Float(w)) = (c.from, c.weight) {
+                    if let (Node::Population(from), Some(Weight::Float(w))) = (c.from, c.pattern_weight()) {
                         if same_pair(&net, from, c.to, pairs) {
-                            net.connections[k].weight = Weight::Float(v.copysign(w));
+                            net.connections[k].set_pattern_weight(Weight::Float(v.copysign(w)));
                         }
                     }
                 }
@@ -340,7 +340,7 @@ mod tests {
         for (got, want) in read_netlist(&net).iter().zip(v) {
             assert!((got - want).abs() < 1e-9 * want, "{got} vs {want}");
         }
-        let inhibitory = net.connections.iter().filter(|c| c.weight == Weight::Float(-0.9)).count();
+        let inhibitory = net.connections.iter().filter(|c| c.pattern_weight() == Some(Weight::Float(-0.9))).count();
         assert_eq!(inhibitory, 12, "E ⊣ F and F ⊣ E on all six joints, signs kept");
         let ppc = net
             .populations
@@ -349,7 +349,7 @@ mod tests {
             .count();
         assert_eq!(ppc, 12, "both ePPCs of all six joints");
         // The coupling (e → e across joints) is not a searched weight.
-        assert!(net.connections.iter().any(|c| c.weight == Weight::Float(-0.3)));
+        assert!(net.connections.iter().any(|c| c.pattern_weight() == Some(Weight::Float(-0.3))));
     }
 
     #[test]
