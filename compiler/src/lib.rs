@@ -3,7 +3,7 @@
 //! a chip image the `chip` crate loads.
 //!
 //! ```no_run
-//! let net = compiler::netlist::load("compiler/netlists/jaco.toml".as_ref())?;
+//! let net = compiler::netlist::load("my_controller.toml".as_ref())?;
 //! let compiled = compiler::build::compile(&net)?;
 //! compiled.image.save("jaco.img".as_ref())?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -17,6 +17,7 @@ pub mod formats;
 pub mod netlist;
 pub mod place;
 pub mod report;
+pub mod shipped;
 pub mod weights;
 
 pub use build::{compile, Compiled};
@@ -25,9 +26,4 @@ pub use error::{Loc, NetlistError};
 /// Loads and compiles the netlist at `path`.
 pub fn compile_file(path: &std::path::Path) -> Result<Compiled, NetlistError> {
     compile(&netlist::load(path)?)
-}
-
-/// Where the shipped netlists are (`compiler/netlists/`).
-pub fn shipped_netlists_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("netlists")
 }

@@ -6,7 +6,11 @@
 use std::path::Path;
 
 use chip::{Chip, SnipRegistry};
-use compiler::{compile_file, netlist, report::report, shipped_netlists_dir};
+use compiler::{compile_file, netlist, report::report};
+
+fn shipped_netlists_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("netlists")
+}
 
 #[test]
 fn shipped_netlists_match_the_papers_resources() {

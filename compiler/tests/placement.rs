@@ -76,7 +76,7 @@ proptest! {
     /// replaced, loads or fails with a located error: never a panic.
     #[test]
     fn no_input_panics(cut in 0usize..4000, at in 0usize..4000, byte in any::<u8>(), junk in ".{0,40}") {
-        let path = compiler::shipped_netlists_dir().join("one_joint.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("netlists/one_joint.toml");
         let text = std::fs::read_to_string(&path).unwrap();
         let mut bytes = text.into_bytes();
         if !bytes.is_empty() {

@@ -63,9 +63,10 @@ pub fn bench(
     let board = format!("bench-{}", std::process::id());
     let _server = start_server(chipemu, &board)?;
     std::fs::create_dir_all(scratch).map_err(|source| HostError::Io { path: scratch.display().to_string(), source })?;
-    let (image, _settings, mut link) = ipc_jaco(&board, &scratch.join("bench.img"))?;
+    let (controller, mut link) = ipc_jaco(&board, &scratch.join("bench.img"))?;
     // The controller's own frame: 24 biases, one step.
-    let entries: Vec<_> = image
+    let entries: Vec<_> = controller
+        .image
         .bias_ports
         .iter()
         .map(|p| chip::link::frame::BiasEntry { cx: p.cx.to_word(), mant: 100, exp: 0 })
@@ -90,8 +91,8 @@ pub fn bench(
     let (start, mut target) = (plant::arms::JACO_START, plant::arms::JACO_START);
     target[0] += 0.5;
     let t = Instant::now();
-    let (img, cfg, mut emb) = embedded_jaco()?;
-    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut emb), Some((&img, cfg)))?;
+    let (embedded, mut emb) = embedded_jaco()?;
+    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut emb), Some(&embedded))?;
     out.push(BenchLine {
         measure: "closed_loop_realtime_factor_embedded".into(),
         median: loop_seconds / t.elapsed().as_secs_f64(),
@@ -100,7 +101,7 @@ pub fn bench(
     });
     link.reset()?;
     let t = Instant::now();
-    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut link), Some((&image, cfg)))?;
+    run_jaco(ControllerKind::SnnChip, start, target, loop_seconds, Some(&mut link), Some(&controller))?;
     out.push(BenchLine {
         measure: "closed_loop_realtime_factor_ipc".into(),
         median: loop_seconds / t.elapsed().as_secs_f64(),

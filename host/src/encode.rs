@@ -23,30 +23,30 @@ pub struct JointPorts {
     pub f: usize,
 }
 
-/// The ports of the joint controller named `prefix` (`"j1."`, `""` …).
-pub fn joint_ports(image: &Image, prefix: &str) -> Result<JointPorts, String> {
+/// The ports of `joint` in `image`.
+pub fn joint_ports(image: &Image, joint: &compiler::netlist::Joint) -> Result<JointPorts, String> {
     let port = |name: &str| {
         image
             .bias_ports
             .iter()
-            .find(|s| s.name == format!("{prefix}{name}"))
+            .find(|s| s.name == name)
             .map(|s| s.cx)
-            .ok_or_else(|| format!("image '{}' has no bias port '{prefix}{name}'", image.name))
+            .ok_or_else(|| format!("image '{}' has no bias port '{name}'", image.name))
     };
     let probe = |name: &str| {
         image
             .spike_probes
             .iter()
-            .position(|s| s.name == format!("{prefix}{name}"))
-            .ok_or_else(|| format!("image '{}' has no spike probe '{prefix}{name}'", image.name))
+            .position(|s| s.name == name)
+            .ok_or_else(|| format!("image '{}' has no spike probe '{name}'", image.name))
     };
     Ok(JointPorts {
-        eppc_pos: port("eppc_pos")?,
-        eppc_neg: port("eppc_neg")?,
-        dppc_pos: port("dppc_pos")?,
-        dppc_neg: port("dppc_neg")?,
-        e: probe("e")?,
-        f: probe("f")?,
+        eppc_pos: port(&joint.error_pos)?,
+        eppc_neg: port(&joint.error_neg)?,
+        dppc_pos: port(&joint.rate_pos)?,
+        dppc_neg: port(&joint.rate_neg)?,
+        e: probe(&joint.extensor)?,
+        f: probe(&joint.flexor)?,
     })
 }
 

@@ -8,7 +8,7 @@ use crate::config::{ArmTuning, Controllers};
 use crate::metrics::distance;
 use crate::run::{
     calibrate_reacher, embedded, jaco_setup, metrics, reacher_setup, run_schedule, ArmSetup, ControllerKind, HostError,
-    Metrics, Schedule, Trajectory,
+    Metrics, Schedule, SnnController, Trajectory,
 };
 use crate::snn_cpu::Ablation;
 
@@ -44,8 +44,8 @@ pub struct Bench {
     pub ctl: Controllers,
     jaco: ArmSetup<6>,
     reacher: ArmSetup<2>,
-    jaco_image: chip::Image,
-    reacher_image: chip::Image,
+    jaco_snn: SnnController,
+    reacher_snn: SnnController,
 }
 
 impl Bench {
@@ -61,23 +61,23 @@ impl Bench {
         jaco: &compiler::netlist::Network,
         reacher: &compiler::netlist::Network,
     ) -> Result<Self, HostError> {
-        let jaco = compiler::compile(jaco)?;
-        let reacher = compiler::compile(reacher)?;
+        let jaco_snn = SnnController::new(compiler::compile(jaco)?, ctl.jaco.snn);
+        let reacher_snn = SnnController::new(compiler::compile(reacher)?, ctl.reacher.snn);
         let mut jaco_arm = jaco_setup();
-        jaco_arm.tuning = ArmTuning { snn: ctl.jaco.snn.with_scale(jaco.report.scale), ..ctl.jaco };
+        jaco_arm.tuning = ArmTuning { snn: jaco_snn.settings, ..ctl.jaco };
         let mut reacher_arm = reacher_setup(calibrate_reacher(ctl.reacher.snn.angle_step_rad));
-        reacher_arm.tuning = ArmTuning { snn: ctl.reacher.snn.with_scale(reacher.report.scale), ..ctl.reacher };
-        Ok(Bench { ctl, jaco: jaco_arm, reacher: reacher_arm, jaco_image: jaco.image, reacher_image: reacher.image })
+        reacher_arm.tuning = ArmTuning { snn: reacher_snn.settings, ..ctl.reacher };
+        Ok(Bench { ctl, jaco: jaco_arm, reacher: reacher_arm, jaco_snn, reacher_snn })
     }
 
     /// One Jaco run (snn-chip through a fresh embedded link).
     pub fn jaco(&self, kind: ControllerKind, schedule: &Schedule<6>, seconds: f64) -> Result<Trajectory, HostError> {
-        drive(&self.jaco, &self.jaco_image, kind, plant::arms::JACO_START, schedule, seconds)
+        drive(&self.jaco, &self.jaco_snn, kind, plant::arms::JACO_START, schedule, seconds)
     }
 
     /// One Reacher run from q = 0.
     pub fn reacher(&self, kind: ControllerKind, schedule: &Schedule<2>, seconds: f64) -> Result<Trajectory, HostError> {
-        drive(&self.reacher, &self.reacher_image, kind, [0.0, 0.0], schedule, seconds)
+        drive(&self.reacher, &self.reacher_snn, kind, [0.0, 0.0], schedule, seconds)
     }
 
     /// The metrics of a Jaco run.
@@ -97,28 +97,27 @@ impl Bench {
 
     /// The compiled Jaco controller's resources.
     pub fn jaco_resources(&self) -> compiler::report::ResourceReport {
-        compiler::report::report(&self.jaco_image)
+        compiler::report::report(&self.jaco_snn.image)
     }
 }
 
 /// The shipped Jaco and Reacher networks, resolved but not compiled.
 pub fn shipped_networks() -> Result<(compiler::netlist::Network, compiler::netlist::Network), HostError> {
-    let dir = compiler::shipped_netlists_dir();
-    Ok((compiler::netlist::load(&dir.join("jaco.toml"))?, compiler::netlist::load(&dir.join("reacher.toml"))?))
+    Ok((compiler::shipped::load("jaco")?, compiler::shipped::load("reacher")?))
 }
 
 fn drive<const N: usize>(
     setup: &ArmSetup<N>,
-    image: &chip::Image,
+    snn: &SnnController,
     kind: ControllerKind,
     start: [f64; N],
     schedule: &Schedule<N>,
     seconds: f64,
 ) -> Result<Trajectory, HostError> {
-    let snn = Some((image, setup.tuning.snn));
+    let snn = Some(snn);
     match kind {
         ControllerKind::SnnChip => {
-            let mut link = embedded(image)?;
+            let mut link = embedded(&snn.expect("given").image)?;
             run_schedule(setup, kind, start, schedule, seconds, Some(&mut link), snn, &mut |_| {})
         }
         _ => run_schedule(setup, kind, start, schedule, seconds, None, snn, &mut |_| {}),

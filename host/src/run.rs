@@ -101,6 +101,38 @@ impl SnnSettings {
     }
 }
 
+/// A compiled spiking controller: the image, its joints' ports (in the
+/// arm's joint order) and the host side's settings at the image's scale.
+#[derive(Debug, Clone)]
+pub struct SnnController {
+    /// The chip image.
+    pub image: chip::Image,
+    /// Per joint, the ports that encode it and the probes that move it.
+    pub joints: Vec<compiler::netlist::Joint>,
+    /// Host-side settings, with the image's scale applied.
+    pub settings: SnnSettings,
+}
+
+impl SnnController {
+    /// A compiled netlist with the host settings `settings`.
+    pub fn new(compiled: compiler::Compiled, settings: SnnSettings) -> Self {
+        let settings = settings.with_scale(compiled.report.scale);
+        SnnController { image: compiled.image, joints: compiled.joints, settings }
+    }
+
+    /// Its ports per joint, checked against an arm of `n` joints.
+    fn ports(&self, n: usize) -> Result<Vec<JointPorts>, HostError> {
+        if self.joints.len() != n {
+            return Err(HostError::Ports(format!(
+                "netlist '{}' declares {} joint(s) ([[joint]] tables) but the arm has {n}",
+                self.image.name,
+                self.joints.len()
+            )));
+        }
+        self.joints.iter().map(|j| joint_ports(&self.image, j)).collect::<Result<_, _>>().map_err(HostError::Ports)
+    }
+}
+
 /// One run's record.
 #[derive(Debug, Clone, Serialize)]
 pub struct Trajectory {
@@ -171,8 +203,8 @@ type MotorFn<'a, const N: usize> = Box<
 pub struct ArmSetup<const N: usize> {
     /// The plant.
     pub arm: plant::Arm<N>,
-    /// Per joint, the prefix of its controller's ports in the image (`"j1."`).
-    pub prefixes: [String; N],
+    /// The arm's name on the command line and its shipped netlist (`jaco`, `reacher`).
+    pub name: &'static str,
     /// (leading, subordinate) joint pairs of the CPU network's coupling.
     pub coupling: Vec<(usize, usize)>,
     /// The OSC baseline's settings for this arm.
@@ -195,7 +227,7 @@ pub fn jaco_setup() -> ArmSetup<6> {
     }
     ArmSetup {
         arm: arms::jaco2(),
-        prefixes: std::array::from_fn(|j| format!("j{}.", j + 1)),
+        name: "jaco",
         coupling,
         osc: OscConfig::paper(),
         tuning: crate::config::shipped().jaco,
@@ -209,7 +241,7 @@ pub fn jaco_setup() -> ArmSetup<6> {
 pub fn reacher_setup(per_spike_nm: [f64; 2]) -> ArmSetup<2> {
     ArmSetup {
         arm: arms::reacher(),
-        prefixes: ["shoulder.".into(), "elbow.".into()],
+        name: "reacher",
         coupling: vec![(0, 1)],
         osc: OscConfig { ctrlr_dof: [true, true, false, false, false, false], ..OscConfig::paper() },
         tuning: crate::config::shipped().reacher,
@@ -254,7 +286,7 @@ pub fn run_jaco(
     target: [f64; 6],
     duration_s: f64,
     link: Option<&mut dyn Link>,
-    snn: Option<(&chip::Image, SnnSettings)>,
+    snn: Option<&SnnController>,
 ) -> Result<Trajectory, HostError> {
     run_schedule(&jaco_setup(), controller, start, &[(0.0, target)], duration_s, link, snn, &mut |_| {})
 }
@@ -270,7 +302,7 @@ pub fn run_schedule<const N: usize>(
     schedule: &[(f64, [f64; N])],
     duration_s: f64,
     mut link: Option<&mut dyn Link>,
-    snn: Option<(&chip::Image, SnnSettings)>,
+    snn: Option<&SnnController>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory, HostError> {
     let arm = &setup.arm;
@@ -325,7 +357,7 @@ pub fn run_schedule<const N: usize>(
         }
         return Ok(rec);
     }
-    let cfg = snn.map_or(setup.tuning.snn, |(_, c)| c);
+    let cfg = snn.map_or(setup.tuning.snn, |c| c.settings);
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
@@ -335,7 +367,12 @@ pub fn run_schedule<const N: usize>(
         ControllerKind::Pid | ControllerKind::JointPid => unreachable!("handled above"),
         ControllerKind::SnnCpu(ablation) => {
             let mut net = crate::snn_cpu::CpuNetwork::new(N, setup.coupling.clone(), cfg.cpu, ablation);
-            rec.probes = setup.prefixes.iter().flat_map(|p| [format!("{p}e"), format!("{p}f")]).collect();
+            rec.probes = match snn {
+                Some(c) if c.joints.len() == N => {
+                    c.joints.iter().flat_map(|j| [j.extensor.clone(), j.flexor.clone()]).collect()
+                }
+                _ => (1..=N).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect(),
+            };
             Box::new(move |step, q, goal, vel, rec| {
                 let (theta, goal): (Vec<f64>, Vec<f64>) = (q.iter().copied().collect(), goal.iter().copied().collect());
                 let mut counts = vec![(0u32, 0u32); N];
@@ -355,15 +392,10 @@ pub fn run_schedule<const N: usize>(
             })
         }
         ControllerKind::SnnChip => {
-            let (image, _) = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled image".into()))?;
+            let snn = snn.ok_or_else(|| HostError::Ports("snn-chip needs the compiled controller".into()))?;
             let link = link.take().ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
-            let ports: Vec<JointPorts> = setup
-                .prefixes
-                .iter()
-                .map(|p| joint_ports(image, p))
-                .collect::<Result<_, _>>()
-                .map_err(HostError::Ports)?;
-            rec.probes = image.spike_probes.iter().map(|p| p.name.clone()).collect();
+            let ports = snn.ports(N)?;
+            rec.probes = snn.image.spike_probes.iter().map(|p| p.name.clone()).collect();
             Box::new(move |step, q, goal, vel, rec| {
                 let mut entries = Vec::with_capacity(4 * N);
                 for (j, p) in ports.iter().enumerate() {
@@ -412,16 +444,23 @@ pub fn run_schedule<const N: usize>(
     Ok(rec)
 }
 
-/// Compiles a shipped controller netlist (`jaco`, `reacher`, `one_joint`).
-pub fn compile_controller(name: &str) -> Result<(chip::Image, SnnSettings), HostError> {
-    let compiled = compiler::compile_file(&compiler::shipped_netlists_dir().join(format!("{name}.toml")))?;
-    let settings = crate::config::shipped().for_netlist(name).snn.with_scale(compiled.report.scale);
-    Ok((compiled.image, settings))
+/// Compiles an arm's controller: the netlist at `path`, or the arm's
+/// shipped one, with the host settings of `tuning`.
+pub fn compile_controller(
+    path: Option<&Path>,
+    arm: &str,
+    tuning: &crate::config::ArmTuning,
+) -> Result<SnnController, HostError> {
+    let compiled = match path {
+        Some(p) => compiler::compile_file(p)?,
+        None => compiler::shipped::compile(arm)?,
+    };
+    Ok(SnnController::new(compiled, tuning.snn))
 }
 
-/// Compiles the shipped Jaco netlist.
-pub fn compile_jaco() -> Result<(chip::Image, SnnSettings), HostError> {
-    compile_controller("jaco")
+/// Compiles the shipped Jaco netlist with the shipped settings.
+pub fn compile_jaco() -> Result<SnnController, HostError> {
+    compile_controller(None, "jaco", &crate::config::shipped().jaco)
 }
 
 /// A compiled controller behind an embedded link (timing on).
@@ -432,20 +471,17 @@ pub fn embedded(image: &chip::Image) -> Result<EmbeddedLink, HostError> {
 }
 
 /// The compiled Jaco controller behind an embedded link (timing on).
-pub fn embedded_jaco() -> Result<(chip::Image, SnnSettings, EmbeddedLink), HostError> {
-    let (image, settings) = compile_jaco()?;
-    let link = embedded(&image)?;
-    Ok((image, settings, link))
+pub fn embedded_jaco() -> Result<(SnnController, EmbeddedLink), HostError> {
+    let c = compile_jaco()?;
+    let link = embedded(&c.image)?;
+    Ok((c, link))
 }
 
 /// The compiled Jaco controller on the `chipemu serve` of `board`.
-pub fn ipc_jaco(
-    board: &str,
-    image_path: &Path,
-) -> Result<(chip::Image, SnnSettings, chip::link::ipc::IpcLink), HostError> {
-    let (image, settings) = compile_jaco()?;
-    let link = ipc(board, &image, image_path)?;
-    Ok((image, settings, link))
+pub fn ipc_jaco(board: &str, image_path: &Path) -> Result<(SnnController, chip::link::ipc::IpcLink), HostError> {
+    let c = compile_jaco()?;
+    let link = ipc(board, &c.image, image_path)?;
+    Ok((c, link))
 }
 
 /// `image` on the `chipemu serve` of `board`: saved to `image_path`, loaded

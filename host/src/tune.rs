@@ -288,15 +288,81 @@ pub fn search(
 pub fn block(c: &Candidate, arm: Arm) -> String {
     let mut out = String::from("# host experiment tune: the searched parameters\n");
     for k in knobs(arm) {
-        let file = if NETLIST.iter().any(|(n, _)| *n == k.name) { "compiler/netlists/one_joint.toml: " } else { "" };
+        let file = if NETLIST.iter().any(|(n, _)| *n == k.name) { "one_joint.toml: " } else { "" };
         out += &format!("#   {file}{} = {:.6}\n", k.name, (k.get)(c));
     }
     out + &toml::to_string(&c.ctl).expect("controllers serialize")
 }
 
+/// Writes `c` as files `host run` takes: `dir/controllers.toml` (the
+/// [`block`]) and the shipped netlists, `one_joint.toml` carrying the chip
+/// network's tuned values (comments and layout kept). Returns the paths.
+pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, HostError> {
+    let io = |p: &std::path::Path| {
+        let path = p.display().to_string();
+        move |source| HostError::Io { path: path.clone(), source }
+    };
+    let mut written = compiler::shipped::write_all(dir).map_err(io(dir))?;
+    let one_joint = dir.join("one_joint.toml");
+    let text = std::fs::read_to_string(&one_joint).map_err(io(&one_joint))?;
+    std::fs::write(&one_joint, tuned_one_joint(&text, &c.chip)).map_err(io(&one_joint))?;
+    let ctl = dir.join("controllers.toml");
+    std::fs::write(&ctl, block(c, arm)).map_err(io(&ctl))?;
+    written.push(ctl);
+    Ok(written)
+}
+
+/// one_joint.toml's text with the [`NETLIST`] parameters set to `values`.
+fn tuned_one_joint(text: &str, values: &[f64; NETLIST.len()]) -> String {
+    let mut doc: toml_edit::DocumentMut = text.parse().expect("the shipped one_joint.toml parses");
+    let name_of = |t: &toml_edit::Table, key: &str| t.get(key).and_then(|v| v.as_str()).unwrap_or_default().to_string();
+    for ((_, target), &v) in NETLIST.iter().zip(values) {
+        match target {
+            Target::TauV(names) => {
+                if let Some(pops) = doc.get_mut("population").and_then(|p| p.as_array_of_tables_mut()) {
+                    for p in pops.iter_mut().filter(|p| names.contains(&name_of(p, "name").as_str())) {
+                        p["tau_v_ms"] = toml_edit::value(v);
+                    }
+                }
+            }
+            Target::Weight(pairs) => {
+                if let Some(conns) = doc.get_mut("connection").and_then(|c| c.as_array_of_tables_mut()) {
+                    for c in conns.iter_mut() {
+                        let (f, t) = (name_of(c, "from"), name_of(c, "to"));
+                        if pairs.iter().any(|&(a, b)| a == f && b == t) {
+                            let sign = c.get("weight").and_then(|w| w.as_float()).unwrap_or(1.0);
+                            c["weight"] = toml_edit::value(v.copysign(sign));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    doc.to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn written_files_carry_the_tuned_values() {
+        let mut c = shipped_candidate();
+        c.chip[0] = 321.5;
+        c.chip[6] = 0.777;
+        c.ctl.jaco.snn.joint_kp *= 1.5;
+        let dir = std::env::temp_dir().join(format!("chipemu-tune-files-{}", std::process::id()));
+        write_files(&c, Arm::Jaco, &dir).unwrap();
+        let net = compiler::netlist::load(&dir.join("jaco.toml")).unwrap();
+        for (got, want) in read_netlist(&net).iter().zip(c.chip) {
+            assert!((got - want).abs() <= 1e-9 * want, "{got} vs {want} (τ comes back through exp and ln)");
+        }
+        let text = std::fs::read_to_string(dir.join("controllers.toml")).unwrap();
+        assert_eq!(Controllers::parse(&text, "written").unwrap(), c.ctl);
+        let one_joint = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();
+        assert!(one_joint.contains("# Reciprocal inhibition between the antagonists."), "comments are kept");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 
     #[test]
     fn every_knob_reads_and_writes_its_own_parameter() {
@@ -324,7 +390,7 @@ mod tests {
         let c = shipped_candidate();
         let text = block(&c, Arm::Jaco);
         assert!(text.contains("#   jaco.snn.cpu.w_motor = "));
-        assert!(text.contains("#   compiler/netlists/one_joint.toml: tau_v_ms of eppc_pos"));
+        assert!(text.contains("#   one_joint.toml: tau_v_ms of eppc_pos"));
         assert_eq!(Controllers::parse(&text, "block").unwrap(), c.ctl);
     }
 

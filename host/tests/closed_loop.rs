@@ -13,8 +13,8 @@ fn targets() -> ([f64; 6], [f64; 6]) {
 #[test]
 fn snn_chip_brings_joint_1_to_its_target() {
     let (start, target) = targets();
-    let (image, cfg, mut link) = embedded_jaco().unwrap();
-    let rec = run_jaco(ControllerKind::SnnChip, start, target, 3.0, Some(&mut link), Some((&image, cfg))).unwrap();
+    let (snn, mut link) = embedded_jaco().unwrap();
+    let rec = run_jaco(ControllerKind::SnnChip, start, target, 3.0, Some(&mut link), Some(&snn)).unwrap();
     let m = metrics(&rec, 0.001);
     assert!(m.final_error_rad[0].abs() < 0.02, "joint 1 ends {} rad off", m.final_error_rad[0]);
     assert!(m.joints[0].overshoot_pct < 10.0, "overshoot {}", m.joints[0].overshoot_pct);
@@ -46,8 +46,8 @@ fn pid_brings_the_end_effector_to_the_target_pose() {
 fn runs_are_deterministic() {
     let (start, target) = targets();
     let run = || {
-        let (image, cfg, mut link) = embedded_jaco().unwrap();
-        run_jaco(ControllerKind::SnnChip, start, target, 0.5, Some(&mut link), Some((&image, cfg))).unwrap().q
+        let (snn, mut link) = embedded_jaco().unwrap();
+        run_jaco(ControllerKind::SnnChip, start, target, 0.5, Some(&mut link), Some(&snn)).unwrap().q
     };
     assert_eq!(run(), run());
 }
@@ -56,9 +56,9 @@ fn runs_are_deterministic() {
 fn snn_cpu_reaches_the_target_and_facilitation_slows_the_start() {
     use host::snn_cpu::Ablation;
     let (start, target) = targets();
-    let (image, cfg) = host::run::compile_jaco().unwrap();
+    let snn = host::run::compile_jaco().unwrap();
     let run = |ablation| {
-        let rec = run_jaco(ControllerKind::SnnCpu(ablation), start, target, 3.0, None, Some((&image, cfg))).unwrap();
+        let rec = run_jaco(ControllerKind::SnnCpu(ablation), start, target, 3.0, None, Some(&snn)).unwrap();
         metrics(&rec, 0.001)
     };
     let full = run(Ablation::default());
@@ -80,8 +80,8 @@ fn reacher_calibration_and_torque_increments() {
         assert!((tau - 0.2).abs() < 0.01, "{tau}");
     }
     let setup = reacher_setup(per_spike);
-    let (image, cfg) = compile_controller("reacher").unwrap();
-    let mut link = embedded(&image).unwrap();
+    let snn = compile_controller(None, "reacher", &host::config::shipped().reacher).unwrap();
+    let mut link = embedded(&snn.image).unwrap();
     let rec = run_schedule(
         &setup,
         ControllerKind::SnnChip,
@@ -89,7 +89,7 @@ fn reacher_calibration_and_torque_increments() {
         &[(0.0, [0.5, 0.0])],
         3.0,
         Some(&mut link),
-        Some((&image, cfg)),
+        Some(&snn),
         &mut |_| {},
     )
     .unwrap();

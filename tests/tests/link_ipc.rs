@@ -76,7 +76,7 @@ fn refused_frames_are_counted_and_the_server_keeps_serving() {
     let server = Server::start("refuse");
     let dir = Scratch::new("refuse");
     let img = dir.path("jaco.img");
-    compiler::compile_file(&compiler::shipped_netlists_dir().join("jaco.toml")).unwrap().image.save(&img).unwrap();
+    compiler::shipped::compile("jaco").unwrap().image.save(&img).unwrap();
     let mut link = IpcLink::connect(&server.1).unwrap();
     link.load(img.to_str().unwrap()).unwrap();
     let mut wrong = BiasFrame::new(1, 1, &[]);

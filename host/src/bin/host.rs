@@ -29,14 +29,16 @@ enum Command {
         /// The controller.
         #[arg(long, value_enum, default_value_t = Controller::SnnChip)]
         controller: Controller,
-        /// Joint targets in rad, comma-separated (default: the start pose with
-        /// joint 1 moved by +0.5 rad, the paper's Table I movement).
-        #[arg(long, value_delimiter = ',', num_args = 1.., conflicts_with_all = ["ee_target", "targets_file", "random"])]
+        /// Joint targets in rad, comma-separated, e.g. `--targets -0.5,0.3` (default:
+        /// the start pose with joint 1 moved by +0.5 rad, the paper's Table I movement).
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_name = "θ,…",
+              conflicts_with_all = ["ee_target", "targets_file", "random"])]
         targets: Option<Vec<f64>>,
-        /// An end-effector target x,y,z in m, solved to joint angles by the plant's IK.
-        #[arg(long, value_delimiter = ',', num_args = 1.., conflicts_with_all = ["targets_file", "random"])]
+        /// An end-effector target x,y,z in m (x,y for Reacher), solved to joint angles by the plant's IK.
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_name = "X,Y[,Z]",
+              conflicts_with_all = ["targets_file", "random"])]
         ee_target: Option<Vec<f64>>,
-        /// Joint targets over time: CSV rows `t,θ1,…,θ6` (header optional).
+        /// Joint targets over time: CSV rows `t,θ1,…` (header optional).
         #[arg(long, conflicts_with = "random")]
         targets_file: Option<PathBuf>,
         /// This many random end-effector targets (reachable, through IK), one every --interval seconds.
@@ -48,21 +50,28 @@ enum Command {
         /// Seed of the random targets.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Simulated seconds.
-        #[arg(long, default_value_t = 3.0)]
-        duration: f64,
+        /// Simulated seconds (default: 3 s after the last target arrives).
+        #[arg(long)]
+        duration: Option<f64>,
         /// Output directory.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
         /// With snn-cpu: mechanisms to switch off, e.g. `psi` or `psi,facilitation`.
         #[arg(long, value_enum, value_delimiter = ',')]
         ablate: Vec<Mechanism>,
-        /// Where the chip runs: in this process, or on a `chipemu serve`.
+        /// Where the chip runs: in this process, or on a `chipemu serve` (snn-chip only).
         #[arg(long, value_enum, default_value_t = ChipAt::Embedded)]
         chip: ChipAt,
         /// With --chip ipc: the board the server serves.
         #[arg(long, default_value = "loihi0")]
         board: String,
+        /// With snn-chip: this controller netlist instead of the arm's shipped one. It must
+        /// declare one [[joint]] per arm joint (docs/netlist.md).
+        #[arg(long, value_name = "FILE")]
+        netlist: Option<PathBuf>,
+        /// A controllers file (host-side gains, CPU network) instead of the shipped one.
+        #[arg(long, value_name = "FILE")]
+        controllers: Option<PathBuf>,
     },
     /// Replay a torque sequence open loop through the plant, one row per model step.
     Plant {
@@ -129,6 +138,11 @@ enum Experiment {
         /// Start from this controllers file instead of the shipped one.
         #[arg(long)]
         controllers: Option<PathBuf>,
+        /// Write DIR/controllers.toml and the netlists with the tuned values
+        /// (for `host run --controllers DIR/controllers.toml --netlist DIR/jaco.toml`)
+        /// instead of printing the controllers file.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
     },
 }
 
@@ -195,6 +209,8 @@ fn run(cli: Cli) -> Result<()> {
         chip,
         board,
         ablate,
+        netlist,
+        controllers: controllers_file,
     } = cli.command
     else {
         return match cli.command {
@@ -204,11 +220,19 @@ fn run(cli: Cli) -> Result<()> {
             Command::Run { .. } => unreachable!("matched above"),
         };
     };
-    if !(duration > 0.0 && duration.is_finite()) {
-        bail!("--duration must be a positive number of seconds, not {duration}");
+    if let Some(d) = duration {
+        if !(d > 0.0 && d <= MAX_DURATION_S) {
+            bail!("--duration must be a number of seconds in (0, {MAX_DURATION_S}], not {d}");
+        }
     }
     if !ablate.is_empty() && !matches!(controller, Controller::SnnCpu) {
         bail!("--ablate applies to --controller snn-cpu (the chip has no PSI, and its facilitation is a compartment tree)");
+    }
+    if matches!(chip, ChipAt::Ipc) && !matches!(controller, Controller::SnnChip) {
+        bail!("--chip ipc applies to --controller snn-chip (the other controllers run on the host)");
+    }
+    if netlist.is_some() && !matches!(controller, Controller::SnnChip) {
+        bail!("--netlist applies to --controller snn-chip (snn-cpu is the paper's equations, not a netlist)");
     }
     let ablation = host::snn_cpu::Ablation {
         psi: ablate.contains(&Mechanism::Psi),
@@ -220,28 +244,35 @@ fn run(cli: Cli) -> Result<()> {
         Controller::SnnCpu => ControllerKind::SnnCpu(ablation),
         Controller::SnnChip => ControllerKind::SnnChip,
     };
+    let ctl = controllers(controllers_file)?;
     let targets = Targets { joints: targets, ee: ee_target, file: targets_file, random, interval, seed };
-    let run = RunOpts { kind, duration, out: out.clone(), chip, board };
+    let run = RunOpts { kind, duration, out: out.clone(), chip, board, netlist };
     match arm {
         ArmName::Jaco => {
-            let setup = host::run::jaco_setup();
+            let setup = host::run::ArmSetup { tuning: ctl.jaco, ..host::run::jaco_setup() };
             let start = plant::arms::JACO_START;
             let mut first = start;
             first[0] += host::experiment::TABLE1_STEP_RAD; // the paper's Table I movement
             let schedule = schedule(start, first, &targets, host::targets::jaco_ik, host::targets::jaco_random_point)?;
-            run_arm("jaco", &setup, start, &schedule, &run)
+            run_arm(&setup, start, &schedule, &run)
         }
         ArmName::Reacher => {
-            let setup = host::run::reacher_setup(host::run::calibrate_reacher(
-                host::config::shipped().reacher.snn.angle_step_rad,
-            ));
+            let setup = host::run::ArmSetup {
+                tuning: ctl.reacher,
+                ..host::run::reacher_setup(host::run::calibrate_reacher(ctl.reacher.snn.angle_step_rad))
+            };
             let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
             let ik = |x, _from| host::targets::reacher_ik(x);
             let schedule = schedule(start, first, &targets, ik, host::targets::reacher_random_point)?;
-            run_arm("reacher", &setup, start, &schedule, &run)
+            run_arm(&setup, start, &schedule, &run)
         }
     }
 }
+
+/// The longest run `host run` simulates, s (one hour).
+const MAX_DURATION_S: f64 = 3600.0;
+/// A run's length when --duration is not given: this long after the last target.
+const SETTLE_S: f64 = 3.0;
 
 struct Targets {
     joints: Option<Vec<f64>>,
@@ -254,22 +285,37 @@ struct Targets {
 
 struct RunOpts {
     kind: ControllerKind,
-    duration: f64,
+    duration: Option<f64>,
     out: PathBuf,
     chip: ChipAt,
     board: String,
+    netlist: Option<PathBuf>,
 }
 
 fn run_arm<const N: usize>(
-    netlist: &str,
     setup: &host::run::ArmSetup<N>,
     start: [f64; N],
     schedule: &Schedule<N>,
     o: &RunOpts,
 ) -> Result<()> {
+    check_targets(&setup.arm, schedule)?;
+    let last = schedule.last().map_or(0.0, |s| s.0);
+    let duration = match o.duration {
+        None => (last + SETTLE_S).max(SETTLE_S),
+        Some(d) if d <= last => {
+            let late = schedule.iter().filter(|s| s.0 >= d).count();
+            bail!(
+                "--duration {d} s ends before {late} of the {} targets arrive (the last at {last} s); \
+                 leave --duration out to run until {} s",
+                schedule.len(),
+                last + SETTLE_S
+            );
+        }
+        Some(d) => d,
+    };
     // A progress bar on runs longer than a second, when someone is watching.
-    let bar = (o.duration > 1.0 && std::io::stderr().is_terminal()).then(|| {
-        let bar = indicatif::ProgressBar::new((o.duration * 1000.0) as u64);
+    let bar = (duration > 1.0 && std::io::stderr().is_terminal()).then(|| {
+        let bar = indicatif::ProgressBar::new((duration * 1000.0) as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated, {elapsed} elapsed")
                 .expect("a valid template"),
@@ -281,33 +327,26 @@ fn run_arm<const N: usize>(
             b.set_position((t * 1000.0) as u64);
         }
     };
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    // Files an earlier run into the same directory may have left.
+    for stale in ["calibration.json", "controller.img"] {
+        let _ = std::fs::remove_file(o.out.join(stale));
+    }
     let rec = match o.kind {
         ControllerKind::Pid | ControllerKind::JointPid => {
-            run_schedule(setup, o.kind, start, schedule, o.duration, None, None, &mut progress)?
+            run_schedule(setup, o.kind, start, schedule, duration, None, None, &mut progress)?
         }
         ControllerKind::SnnCpu(_) => {
-            let (image, settings) = host::run::compile_controller(netlist)?;
-            run_schedule(setup, o.kind, start, schedule, o.duration, None, Some((&image, settings)), &mut progress)?
+            let snn = host::run::compile_controller(None, setup.name, &setup.tuning)?;
+            run_schedule(setup, o.kind, start, schedule, duration, None, Some(&snn), &mut progress)?
         }
         ControllerKind::SnnChip => {
-            let (image, settings) = host::run::compile_controller(netlist)?;
+            let snn = host::run::compile_controller(o.netlist.as_deref(), setup.name, &setup.tuning)?;
             let mut link: Box<dyn chip::link::Link> = match o.chip {
-                ChipAt::Embedded => Box::new(host::run::embedded(&image)?),
-                ChipAt::Ipc => {
-                    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
-                    Box::new(host::run::ipc(&o.board, &image, &o.out.join("controller.img"))?)
-                }
+                ChipAt::Embedded => Box::new(host::run::embedded(&snn.image)?),
+                ChipAt::Ipc => Box::new(host::run::ipc(&o.board, &snn.image, &o.out.join("controller.img"))?),
             };
-            run_schedule(
-                setup,
-                o.kind,
-                start,
-                schedule,
-                o.duration,
-                Some(link.as_mut()),
-                Some((&image, settings)),
-                &mut progress,
-            )?
+            run_schedule(setup, o.kind, start, schedule, duration, Some(link.as_mut()), Some(&snn), &mut progress)?
         }
     };
     if let Some(b) = bar {
@@ -318,19 +357,37 @@ fn run_arm<const N: usize>(
     if let host::run::Actuation::Torque(per_spike) = setup.actuation {
         // The calibration the paper describes, kept with the run.
         let path = o.out.join("calibration.json");
-        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": host::config::shipped().reacher.snn.angle_step_rad });
+        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": setup.tuning.snn.angle_step_rad });
         std::fs::write(&path, text.to_string()).with_context(|| format!("writing {}", path.display()))?;
     }
     let worst = m.final_error_rad.iter().map(|e| e.abs()).fold(0.0, f64::max);
     eprintln!(
-        "host: {} s of {} under {}: largest final joint error {:.4} rad, peak end-effector jerk {:.2} m/s³; wrote {}",
-        o.duration,
+        "host: {duration} s of {} under {}: largest final joint error {:.4} rad, peak end-effector jerk {:.2} m/s³; wrote {}",
         setup.arm.name,
         o.kind.name(),
         worst,
         m.end_effector.peak_jerk,
         o.out.display()
     );
+    Ok(())
+}
+
+/// Every target is a finite angle within its joint's range (or, for a
+/// joint without limits, within two turns of zero).
+fn check_targets<const N: usize>(arm: &plant::Arm<N>, schedule: &Schedule<N>) -> Result<()> {
+    const UNLIMITED: f64 = 4.0 * std::f64::consts::PI;
+    for (k, (t, q)) in schedule.iter().enumerate() {
+        if !(t.is_finite() && *t >= 0.0 && *t <= MAX_DURATION_S) {
+            bail!("target {}: its time {t} s is not in [0, {MAX_DURATION_S}]", k + 1);
+        }
+        for (j, &x) in q.iter().enumerate() {
+            let (lo, hi) = arm.bodies[j].range.unwrap_or((-UNLIMITED, UNLIMITED));
+            if !(lo..=hi).contains(&x) {
+                let why = if arm.bodies[j].range.is_some() { "the joint's range" } else { "two turns either way" };
+                bail!("target {}: joint {} angle {x} rad is outside {why}, [{lo:.4}, {hi:.4}] rad", k + 1, j + 1);
+            }
+        }
+    }
     Ok(())
 }
 
@@ -358,14 +415,21 @@ fn experiment(which: Experiment) -> Result<()> {
             eprintln!("host: wrote {} in {:.1} s", out.join("results.json").display(), started.elapsed().as_secs_f64());
             Ok(())
         }
-        Experiment::Tune { arm, samples, seed, controllers: file } => {
+        Experiment::Tune { arm, samples, seed, controllers: file, out } => {
             let start = controllers(file)?;
             let which = match arm {
                 ArmName::Jaco => host::tune::Arm::Jaco,
                 ArmName::Reacher => host::tune::Arm::Reacher,
             };
             let best = host::tune::search(start, which, samples, seed, &mut |m| eprintln!("host: {m}"))?;
-            print!("{}", host::tune::block(&best, which));
+            match out {
+                None => print!("{}", host::tune::block(&best, which)),
+                Some(dir) => {
+                    for p in host::tune::write_files(&best, which, &dir)? {
+                        eprintln!("host: wrote {}", p.display());
+                    }
+                }
+            }
             Ok(())
         }
     }
@@ -411,6 +475,9 @@ fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
     Ok(())
 }
 
+/// Most random targets one run takes.
+const MAX_RANDOM_TARGETS: usize = 1000;
+
 /// Turns the target options into a schedule of joint targets: joint
 /// angles, an end-effector target through `ik`, a file of `t,θ…` rows, or
 /// `random` end-effector targets from `random_x` at fixed intervals.
@@ -429,6 +496,9 @@ fn schedule<const N: usize>(
         return Ok(vec![(0.0, q)]);
     }
     if let Some(v) = &t.ee {
+        if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+            bail!("--ee-target {x} is not a finite number");
+        }
         let x = match v[..] {
             [x, y, z] => [x, y, z],
             [x, y] => [x, y, 0.0],
@@ -447,8 +517,11 @@ fn schedule<const N: usize>(
         return Ok(out);
     }
     if let Some(n) = t.random {
-        if !(t.interval > 0.0 && t.interval.is_finite()) {
-            bail!("--interval must be a positive number of seconds");
+        if !(1..=MAX_RANDOM_TARGETS).contains(&n) {
+            bail!("--random {n}: give 1 to {MAX_RANDOM_TARGETS} targets");
+        }
+        if !(t.interval > 0.0 && t.interval * n as f64 <= MAX_DURATION_S) {
+            bail!("--interval {} s: give a positive interval with {n} targets inside {MAX_DURATION_S} s", t.interval);
         }
         let points = host::targets::random_points(n, t.seed, random_x);
         return Ok(host::targets::through_ik(&points, t.interval, start, ik)?);
