@@ -114,13 +114,12 @@ fn drive<const N: usize>(
     schedule: &Schedule<N>,
     seconds: f64,
 ) -> Result<Trajectory, HostError> {
-    let snn = Some(snn);
     match kind {
         ControllerKind::SnnChip => {
-            let mut link = embedded(&snn.expect("given").image)?;
-            run_schedule(setup, kind, start, schedule, seconds, Some(&mut link), snn, &mut |_| {})
+            let mut link = embedded(&snn.image)?;
+            run_schedule(setup, kind, start, schedule, seconds, Some(&mut link), Some(snn), &mut |_| {})
         }
-        _ => run_schedule(setup, kind, start, schedule, seconds, None, snn, &mut |_| {}),
+        _ => run_schedule(setup, kind, start, schedule, seconds, None, Some(snn), &mut |_| {}),
     }
 }
 
