@@ -27,17 +27,41 @@ pub const MAGIC: [u8; 8] = *b"CHIPEMU\0";
 /// Version of the image layout; bumped on any change to [`Image`].
 pub const FORMAT_VERSION: u32 = 1;
 const HEADER_LEN: usize = 24;
+/// Largest image file [`Image::load`] reads, bytes.
+pub const MAX_IMAGE_BYTES: u64 = 1 << 30;
+
+/// Text with a TOML table header or key at the start of a line.
+fn looks_like_toml(bytes: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(&bytes[..bytes.len().min(4096)]) else {
+        return false;
+    };
+    text.lines().map(str::trim).any(|l| l.starts_with('[') || (l.contains('=') && !l.starts_with('#')))
+}
 
 /// Why an image was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {err}")]
     Io {
         /// The file.
         path: String,
         /// What the OS said.
-        source: std::io::Error,
+        err: std::io::Error,
+    },
+    /// An image file that was refused: the file, and why.
+    #[error("{path}: {error}")]
+    File {
+        /// The file.
+        path: String,
+        /// Why.
+        error: Box<ImageError>,
+    },
+    /// A netlist where an image was expected.
+    #[error("{path} is a netlist (TOML), not a chip image: compile it first with `netlist compile {path} -o IMAGE`")]
+    Netlist {
+        /// The file.
+        path: String,
     },
     /// Fewer bytes than the header or the payload length promise.
     #[error("image is truncated: {needed} bytes needed, {found} present")]
@@ -749,14 +773,28 @@ impl Image {
 
     /// Writes the image to `path`.
     pub fn save(&self, path: &Path) -> Result<(), ImageError> {
-        std::fs::write(path, self.to_bytes())
-            .map_err(|source| ImageError::Io { path: path.display().to_string(), source })
+        std::fs::write(path, self.to_bytes()).map_err(|err| ImageError::Io { path: path.display().to_string(), err })
     }
 
-    /// Reads and validates the image at `path`.
+    /// Reads and validates the image at `path`: a regular file of at most
+    /// [`MAX_IMAGE_BYTES`]. Every error names the file.
     pub fn load(path: &Path) -> Result<Self, ImageError> {
-        let bytes =
-            std::fs::read(path).map_err(|source| ImageError::Io { path: path.display().to_string(), source })?;
-        Self::from_bytes(&bytes)
+        let name = path.display().to_string();
+        let io = |err| ImageError::Io { path: name.clone(), err };
+        let meta = std::fs::metadata(path).map_err(io)?;
+        if !meta.is_file() {
+            return Err(io(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file")));
+        }
+        if meta.len() > MAX_IMAGE_BYTES {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!("{} bytes; an image file is at most {MAX_IMAGE_BYTES}", meta.len()),
+            )));
+        }
+        let bytes = std::fs::read(path).map_err(io)?;
+        Self::from_bytes(&bytes).map_err(|e| match e {
+            ImageError::BadMagic { .. } if looks_like_toml(&bytes) => ImageError::Netlist { path: name.clone() },
+            e => ImageError::File { path: name.clone(), error: Box::new(e) },
+        })
     }
 }

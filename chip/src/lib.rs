@@ -32,6 +32,7 @@ pub mod cli;
 pub mod core;
 pub mod emulator;
 pub mod image;
+pub mod inputs;
 pub mod link;
 pub mod mesh;
 pub mod networks;

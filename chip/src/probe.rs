@@ -56,11 +56,29 @@ pub fn resolve(image: &Image, target: &str) -> Result<Vec<Probe>, String> {
         let parsed = (chip.parse::<u16>(), core.parse::<u8>(), cx.parse::<u16>());
         if let (Ok(chip), Ok(core), Ok(cx)) = parsed {
             let addr = CxAddr::new(chip, core, cx);
-            image.check_cx(addr).map_err(|e| format!("probe '{target}': {e}"))?;
+            image.check_cx(addr).map_err(|e| format!("'{target}': {e}"))?;
             return Ok(vec![Probe { label: addr_label(addr), cx: addr }]);
         }
     }
-    Err(format!("probe '{target}' is neither 'all', a name in image '{}', nor an address chip:core:cx", image.name))
+    Err(format!(
+        "'{target}' is neither 'all', a name in image '{}', nor an address chip:core:cx; {}",
+        image.name,
+        known_names(image)
+    ))
+}
+
+/// A sentence listing the names an image knows (the first dozen).
+fn known_names(image: &Image) -> String {
+    let mut names: Vec<&str> =
+        image.bias_ports.iter().chain(&image.spike_probes).chain(&image.symbols).map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    names.dedup();
+    const SHOWN: usize = 12;
+    match names.len() {
+        0 => "it names no compartments".into(),
+        n if n <= SHOWN => format!("its names are {}", names.join(", ")),
+        n => format!("its {n} names include {} (`netlist report IMAGE` lists them all)", names[..SHOWN].join(", ")),
+    }
 }
 
 #[derive(Serialize)]

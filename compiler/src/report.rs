@@ -50,6 +50,25 @@ pub struct ResourceReport {
     pub chips: usize,
     /// Per core.
     pub per_core: Vec<CoreReport>,
+    /// Bias ports the host writes, in port order.
+    pub bias_ports: Vec<Named>,
+    /// Spike probes the host reads, in port order.
+    pub spike_probes: Vec<Named>,
+    /// Every named compartment (for `--probe` and `--inputs`).
+    pub symbols: Vec<Named>,
+    /// SNIPs by name, with the channels they use.
+    pub snips: Vec<String>,
+    /// Channels: name, direction, message words.
+    pub channels: Vec<String>,
+}
+
+/// A named compartment and its address `chip:core:cx`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Named {
+    /// The name.
+    pub name: String,
+    /// `chip:core:cx`.
+    pub address: String,
 }
 
 /// Counts an image's resources.
@@ -85,7 +104,20 @@ pub fn report(image: &Image) -> ResourceReport {
         cores: per_core.len(),
         chips: chips.len(),
         per_core,
+        bias_ports: named(&image.bias_ports),
+        spike_probes: named(&image.spike_probes),
+        symbols: named(&image.symbols),
+        snips: image.snips.clone(),
+        channels: image
+            .channels
+            .iter()
+            .map(|c| format!("{} ({:?}, {} words × {})", c.name, c.dir, c.message_words, c.slack))
+            .collect(),
     }
+}
+
+fn named(list: &[chip::image::Symbol]) -> Vec<Named> {
+    list.iter().map(|s| Named { name: s.name.clone(), address: chip::probe::addr_label(s.cx) }).collect()
 }
 
 impl std::fmt::Display for ResourceReport {
@@ -113,6 +145,19 @@ impl std::fmt::Display for ResourceReport {
                 c.synapse_bytes,
                 c.synapse_memory_pct
             )?;
+        }
+        if !self.snips.is_empty() {
+            writeln!(f, "SNIPs: {}; channels: {}", self.snips.join(", "), self.channels.join(", "))?;
+        }
+        for (title, list) in [
+            ("bias ports (host writes; chipemu run --inputs)", &self.bias_ports),
+            ("spike probes (host reads)", &self.spike_probes),
+            ("compartments (chipemu run --probe)", &self.symbols),
+        ] {
+            writeln!(f, "{title}: {}", list.len())?;
+            for n in list {
+                writeln!(f, "  {:<32} {}", n.name, n.address)?;
+            }
         }
         Ok(())
     }

@@ -40,7 +40,7 @@ fn start_server(chipemu: &Path, board: &str) -> Result<ServerChild, HostError> {
         .args(["serve", "--board", board])
         .stderr(Stdio::null())
         .spawn()
-        .map_err(|source| HostError::Io { path: chipemu.display().to_string(), source })?;
+        .map_err(|source| HostError::Io { path: chipemu.display().to_string(), err: source })?;
     let server = ServerChild(child);
     let start = Instant::now();
     while IpcLink::connect(board).is_err() {
@@ -62,7 +62,8 @@ pub fn bench(
 ) -> Result<Vec<BenchLine>, HostError> {
     let board = format!("bench-{}", std::process::id());
     let _server = start_server(chipemu, &board)?;
-    std::fs::create_dir_all(scratch).map_err(|source| HostError::Io { path: scratch.display().to_string(), source })?;
+    std::fs::create_dir_all(scratch)
+        .map_err(|source| HostError::Io { path: scratch.display().to_string(), err: source })?;
     let (controller, mut link) = ipc_jaco(&board, &scratch.join("bench.img"))?;
     // The controller's own frame: 24 biases, one step.
     let entries: Vec<_> = controller

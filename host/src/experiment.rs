@@ -186,13 +186,17 @@ pub fn table1(b: &Bench) -> Result<Vec<(StepRow, Trajectory)>, HostError> {
             let m = b.jaco_metrics(&rec);
             let ms = |s: Option<f64>| s.map(|s| (s * 1000.0).round());
             let (name, os, rise, settle) = PAPER_TABLE1[paper];
+            let joint1 = |v: &[Option<crate::metrics::StepResponse>]| {
+                v[0].clone().ok_or_else(|| HostError::Target("Table I's target does not move joint 1".into()))
+            };
+            let (j, band) = (joint1(&m.joints)?, joint1(&m.joints_paper_band)?);
             let row = StepRow {
                 controller: kind.name(),
                 paper_row: name.into(),
-                overshoot_pct: m.joints[0].overshoot_pct,
-                rise_ms: ms(m.joints[0].rise_time_s),
-                settling_20pct_ms: ms(m.joints_paper_band[0].settling_time_s),
-                settling_2pct_ms: ms(m.joints[0].settling_time_s),
+                overshoot_pct: j.overshoot_pct,
+                rise_ms: ms(j.rise_time_s),
+                settling_20pct_ms: ms(band.settling_time_s),
+                settling_2pct_ms: ms(j.settling_time_s),
                 paper: (os, rise, settle),
             };
             Ok((row, rec))

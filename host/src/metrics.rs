@@ -33,16 +33,23 @@ pub fn step_response(t: &[f64], y: &[f64], y0: f64, target: f64, band: f64) -> S
     let overshoot_pct = 100.0 * (peak - 1.0).max(0.0);
     let first = |level: f64| p.iter().position(|&x| x >= level).map(|i| t[i]);
     let rise_time_s = match (first(0.1), first(0.9)) {
-        (Some(a), Some(b)) => Some(b - a),
+        (Some(a), Some(b)) => Some(to_ns(b - a)),
         _ => None,
     };
     // The last sample outside the band; settled from the one after it.
     let settling_time_s = match p.iter().rposition(|&x| (x - 1.0).abs() > band) {
         None => Some(0.0),
-        Some(i) if i + 1 < t.len() => Some(t[i + 1] - t[0]),
+        Some(i) if i + 1 < t.len() => Some(to_ns(t[i + 1] - t[0])),
         Some(_) => None,
     };
     StepResponse { overshoot_pct, rise_time_s, settling_time_s, band }
+}
+
+/// A duration between samples, rounded to the nanosecond: the sample times
+/// are sums of the plant step, and their float error (0.9389999999999878
+/// for 939 steps of 1 ms) means nothing.
+fn to_ns(seconds: f64) -> f64 {
+    (seconds * 1e9).round() / 1e9
 }
 
 /// Smoothness of a 3-D path sampled every `dt`.

@@ -18,7 +18,7 @@ fn fonts() {
 }
 
 fn err(path: &Path) -> impl Fn(String) -> HostError + '_ {
-    move |e| HostError::Io { path: path.display().to_string(), source: std::io::Error::other(e) }
+    move |e| HostError::Io { path: path.display().to_string(), err: std::io::Error::other(e) }
 }
 
 fn diff(x: &[f64], dt: f64) -> Vec<f64> {

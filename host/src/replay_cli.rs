@@ -13,8 +13,8 @@ use crate::run::HostError;
 /// lines and a header line. Errors name the file and line; `wrong_width`
 /// words the error for a row of another length.
 pub fn read_rows(path: &Path, width: usize, wrong_width: impl Fn(usize) -> String) -> Result<Vec<Vec<f64>>, HostError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| HostError::Io { path: path.display().to_string(), source })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| HostError::Io { path: path.display().to_string(), err: source })?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -49,7 +49,7 @@ pub fn replay_to_csv<const N: usize>(
     out: &Path,
 ) -> Result<usize, HostError> {
     let samples = replay(arm, State::at_rest(SVector::from(q0)), torques);
-    let io = |source| HostError::Io { path: out.display().to_string(), source };
+    let io = |source| HostError::Io { path: out.display().to_string(), err: source };
     let mut f = std::io::BufWriter::new(std::fs::File::create(out).map_err(io)?);
     let mut header = vec!["t".to_string()];
     header.extend((1..=N).map(|j| format!("q{j}")));

@@ -86,7 +86,7 @@ pub fn run_all(bench: &Bench, log: &mut dyn FnMut(&str)) -> Result<(Results, Run
     let reduction = |k: usize| 100.0 * (1.0 - smoothness[k].peak_jerk / smoothness[0].peak_jerk);
     let mut results = Results {
         jerk_reduction_pct: (reduction(2), reduction(1)),
-        multipoint_chip_energy_per_step_nj: bench.jaco_metrics(&multipoint).chip_energy_per_step_nj,
+        multipoint_chip_energy_per_step_nj: bench.jaco_metrics(&multipoint).chip_energy_per_step_nj.unwrap_or(0.0),
         table1,
         smoothness,
         ablation,

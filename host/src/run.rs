@@ -35,12 +35,12 @@ pub enum HostError {
     #[error("{0}")]
     Target(String),
     /// Writing the outputs failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {err}")]
     Io {
         /// The file.
         path: String,
         /// What the OS said.
-        source: std::io::Error,
+        err: std::io::Error,
     },
 }
 
@@ -495,13 +495,15 @@ pub fn ipc(board: &str, image: &chip::Image, image_path: &Path) -> Result<chip::
     Ok(link)
 }
 
-/// Per-joint step responses and end-effector smoothness of a run.
+/// Per-joint step responses and end-effector smoothness of a run. A
+/// quantity that does not apply (a joint the first target does not move, chip
+/// costs without a chip) is `None`, written as null.
 #[derive(Debug, Clone, Serialize)]
 pub struct Metrics {
     /// Per joint, settling in the standard 2 % band.
-    pub joints: Vec<StepResponse>,
+    pub joints: Vec<Option<StepResponse>>,
     /// Per joint, settling in the paper's 20 % band (its Table I reading).
-    pub joints_paper_band: Vec<StepResponse>,
+    pub joints_paper_band: Vec<Option<StepResponse>>,
     /// Final joint errors against the target in force at the end, rad.
     pub final_error_rad: Vec<f64>,
     /// Per joint, the smoothness of its angle (jerk in rad/s³).
@@ -512,13 +514,13 @@ pub struct Metrics {
     /// position, from the start to 0 (2 % band).
     pub end_effector_step: StepResponse,
     /// Modelled chip energy per control step, nJ.
-    pub chip_energy_per_step_nj: f64,
+    pub chip_energy_per_step_nj: Option<f64>,
     /// Modelled chip time per control step, µs.
-    pub chip_latency_per_step_us: f64,
+    pub chip_latency_per_step_us: Option<f64>,
     /// Modelled chip energy over the whole movement (the run), µJ.
-    pub chip_energy_per_movement_uj: f64,
+    pub chip_energy_per_movement_uj: Option<f64>,
     /// Modelled chip time over the whole movement, ms.
-    pub chip_latency_per_movement_ms: f64,
+    pub chip_latency_per_movement_ms: Option<f64>,
 }
 
 /// The metrics of a run.
@@ -527,9 +529,12 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
     let joint = |j: usize, band: f64| {
         let y: Vec<f64> = rec.q.iter().map(|q| q[j]).collect();
         // The first target is the step the metrics measure.
-        step_response(&rec.t, &y, rec.q[0][j], rec.target_now[0][j], band)
+        let (from, to) = (rec.q[0][j], rec.target_now[0][j]);
+        (to != from).then(|| step_response(&rec.t, &y, from, to, band))
     };
     let steps = (rec.t.len().max(2) - 1) as f64;
+    let chip = rec.chip_latency_ps > 0;
+    let cost = |v: f64| chip.then_some(v);
     Metrics {
         joints: (0..n).map(|j| joint(j, 0.02)).collect(),
         joints_paper_band: (0..n).map(|j| joint(j, 0.2)).collect(),
@@ -547,16 +552,16 @@ pub fn metrics(rec: &Trajectory, dt: f64) -> Metrics {
             let d: Vec<f64> = rec.ee.iter().map(|p| crate::metrics::distance(p, &rec.ee_goal)).collect();
             step_response(&rec.t, &d, d.first().copied().unwrap_or(0.0), 0.0, 0.02)
         },
-        chip_energy_per_step_nj: rec.chip_energy_fj as f64 / 1e6 / steps,
-        chip_latency_per_step_us: rec.chip_latency_ps as f64 / 1e6 / steps,
-        chip_energy_per_movement_uj: rec.chip_energy_fj as f64 / 1e9,
-        chip_latency_per_movement_ms: rec.chip_latency_ps as f64 / 1e9,
+        chip_energy_per_step_nj: cost(rec.chip_energy_fj as f64 / 1e6 / steps),
+        chip_latency_per_step_us: cost(rec.chip_latency_ps as f64 / 1e6 / steps),
+        chip_energy_per_movement_uj: cost(rec.chip_energy_fj as f64 / 1e9),
+        chip_latency_per_movement_ms: cost(rec.chip_latency_ps as f64 / 1e9),
     }
 }
 
 /// An I/O error on `path`, as a [`HostError`].
 pub(crate) fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HostError + '_ {
-    move |source| HostError::Io { path: path.display().to_string(), source }
+    move |source| HostError::Io { path: path.display().to_string(), err: source }
 }
 
 /// Writes `trajectory.csv`, `spikes.csv`, `metrics.json` and the plots

@@ -221,7 +221,7 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             // ... and the full network's speed is bell-shaped, not a plateau.
             l += 2.0 * (plateau(&crate::metrics::kinematics(&rec.ee, b.reacher_dt())[0]) - 0.4).max(0.0);
             let m = b.reacher_metrics(rec);
-            l += m.joints.iter().map(|s| (s.overshoot_pct - 1.0).max(0.0)).sum::<f64>() * 0.2;
+            l += m.joints.iter().flatten().map(|s| (s.overshoot_pct - 1.0).max(0.0)).sum::<f64>() * 0.2;
             l += 50.0 * (full.final_distance_m - 0.005).max(0.0);
             // Reach within the 2 % band soon: the movement should end.
             l += 0.2 * m.end_effector_step.settling_time_s.unwrap_or(2.0 * ex::REACHER_SECONDS);
@@ -300,7 +300,7 @@ pub fn block(c: &Candidate, arm: Arm) -> String {
 pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, HostError> {
     let io = |p: &std::path::Path| {
         let path = p.display().to_string();
-        move |source| HostError::Io { path: path.clone(), source }
+        move |source| HostError::Io { path: path.clone(), err: source }
     };
     let mut written = compiler::shipped::write_all(dir).map_err(io(dir))?;
     let one_joint = dir.join("one_joint.toml");

@@ -17,9 +17,14 @@ fn snn_chip_brings_joint_1_to_its_target() {
     let rec = run_jaco(ControllerKind::SnnChip, start, target, 3.0, Some(&mut link), Some(&snn)).unwrap();
     let m = metrics(&rec, 0.001);
     assert!(m.final_error_rad[0].abs() < 0.02, "joint 1 ends {} rad off", m.final_error_rad[0]);
-    assert!(m.joints[0].overshoot_pct < 10.0, "overshoot {}", m.joints[0].overshoot_pct);
+    let j1 = m.joints[0].as_ref().expect("joint 1 steps");
+    assert!(j1.overshoot_pct < 10.0, "overshoot {}", j1.overshoot_pct);
     assert!(rec.spikes.iter().any(|&(_, k, _)| rec.probes[k] == "j1.e"), "the extensor drove it");
-    assert!(m.chip_energy_per_step_nj > 0.0 && m.chip_latency_per_step_us > 0.0, "the frames carry the cost model");
+    assert!(
+        m.chip_energy_per_step_nj > Some(0.0) && m.chip_latency_per_step_us > Some(0.0),
+        "the frames carry the cost model"
+    );
+    assert!(m.joints[1].is_none(), "joint 2 has no step to respond to");
     // The other joints were not asked to move and stay put.
     for j in 1..6 {
         assert!(m.final_error_rad[j].abs() < 0.02, "joint {} drifted {}", j + 1, m.final_error_rad[j]);
@@ -63,9 +68,10 @@ fn snn_cpu_reaches_the_target_and_facilitation_slows_the_start() {
     };
     let full = run(Ablation::default());
     assert!(full.final_error_rad[0].abs() < 0.05, "joint 1 ends {} rad off", full.final_error_rad[0]);
-    assert!(full.joints[0].overshoot_pct < 5.0, "overshoot {}", full.joints[0].overshoot_pct);
+    let j1 = full.joints[0].as_ref().expect("joint 1 steps");
+    assert!(j1.overshoot_pct < 5.0, "overshoot {}", j1.overshoot_pct);
     let bare = run(Ablation { psi: true, facilitation: true });
-    let (r_full, r_bare) = (full.joints[0].rise_time_s.unwrap(), bare.joints[0].rise_time_s.unwrap());
+    let (r_full, r_bare) = (j1.rise_time_s.unwrap(), bare.joints[0].as_ref().unwrap().rise_time_s.unwrap());
     assert!(r_bare < r_full, "without facilitation and PSI the movement starts sooner: {r_bare} vs {r_full}");
 }
 

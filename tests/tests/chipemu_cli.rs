@@ -98,7 +98,7 @@ fn bad_arguments_are_refused_with_exit_2() {
     assert!(chipemu(&["example", "facilitation", "-o", img.to_str().unwrap()]).status.success());
     let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "5", "--probe", "nosuch"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("probe 'nosuch'"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--probe nosuch: 'nosuch' is neither"), "{}", stderr(&o));
     let o = chipemu(&["run", img.to_str().unwrap(), "--steps", "5", "--probe", "0:0:7"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("chip 0 core 0 cx 7 does not exist"), "{}", stderr(&o));

@@ -12,6 +12,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
 use chip::bench::{measure, BenchResult};
+use chip::inputs::Inputs;
 use chip::networks;
 use chip::probe::{resolve, ProbeFormat, ProbeWriter};
 use chip::timing::{self, CoreTiming, CostTable, StepTiming};
@@ -43,9 +44,13 @@ enum Command {
         /// Output format; default from the --out extension (.jsonl → jsonl), else csv.
         #[arg(long, value_enum)]
         format: Option<ProbeFormat>,
+        /// Bias writes and spike injections per step: CSV rows
+        /// `step,bias,NAME,mant,exp` or `step,spike,NAME` (or JSON lines).
+        #[arg(long, value_name = "FILE")]
+        inputs: Option<PathBuf>,
         /// Threads for the spiking phase (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=MAX_THREADS))]
+        threads: Option<u16>,
         /// Print what the run would cost on the real chip: time and energy
         /// per phase (docs/timing-model.md). Probes then need --out.
         #[arg(long)]
@@ -90,8 +95,8 @@ enum Command {
         #[arg(long, value_enum)]
         workload: Option<Workload>,
         /// Threads for the chip128 workload (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=MAX_THREADS))]
+        threads: Option<u16>,
         /// Also time each workload with the cost model on.
         #[arg(long)]
         timing: bool,
@@ -133,15 +138,21 @@ enum Workload {
     Chip128,
 }
 
+/// Most steps one `chipemu run` takes (a day of 1 ms steps is 86.4 M).
+const MAX_STEPS: u32 = 1_000_000_000;
+/// Most threads a run may ask for.
+const MAX_THREADS: i64 = 1024;
+
 fn main() -> ExitCode {
     chip::cli::exit_code("chipemu", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { image, steps, probes, out, format, threads, timing, json, costs } => {
+        Command::Run { image, steps, probes, out, format, inputs, threads, timing, json, costs } => {
             let timing = timing.then_some((costs.table(), json));
-            run_image(RunArgs { path: image, steps, probes, out, format, threads, timing })
+            let threads = threads.map(usize::from);
+            run_image(RunArgs { path: image, steps, probes, out, format, inputs, threads, timing })
         }
         Command::Serve { board, image, costs } => {
             let image = image.map(|p| Image::load(&p)).transpose()?;
@@ -157,7 +168,9 @@ fn run(cli: Cli) -> Result<()> {
             img.save(&out)?;
             Ok(())
         }
-        Command::Bench { json, seconds, workload, threads, timing } => bench(json, seconds, workload, threads, timing),
+        Command::Bench { json, seconds, workload, threads, timing } => {
+            bench(json, seconds, workload, threads.map(usize::from), timing)
+        }
     }
 }
 
@@ -167,6 +180,7 @@ struct RunArgs {
     probes: Vec<String>,
     out: Option<PathBuf>,
     format: Option<ProbeFormat>,
+    inputs: Option<PathBuf>,
     threads: Option<usize>,
     /// The cost table, and whether to print JSON.
     timing: Option<(&'static CostTable, bool)>,
@@ -175,6 +189,9 @@ struct RunArgs {
 fn run_image(a: RunArgs) -> Result<()> {
     let image = Image::load(&a.path)?;
     let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
+    if a.steps > MAX_STEPS {
+        bail!("--steps {}: a run is at most {MAX_STEPS} steps", a.steps);
+    }
     if let Some(t) = a.threads {
         chip.set_threads(t);
     }
@@ -185,8 +202,22 @@ fn run_image(a: RunArgs) -> Result<()> {
     let targets = if a.probes.is_empty() { vec!["all".to_string()] } else { a.probes };
     let mut list = Vec::new();
     for t in &targets {
-        list.extend(resolve(&image, t).map_err(anyhow::Error::msg)?);
+        list.extend(resolve(&image, t).map_err(|e| anyhow::anyhow!("--probe {t}: {e}"))?);
     }
+    let mut inputs = match &a.inputs {
+        Some(p) => Inputs::load(p, &image, a.steps).map_err(anyhow::Error::msg)?,
+        None => {
+            if !image.bias_ports.is_empty() {
+                eprintln!(
+                    "chipemu: note: image '{}' has {} bias port(s) and no --inputs drives them; they keep their \
+                     compiled biases (`netlist report` lists the ports)",
+                    image.name,
+                    image.bias_ports.len()
+                );
+            }
+            Inputs::default()
+        }
+    };
     let format = a.format.unwrap_or(match a.out.as_ref().and_then(|p| p.extension()) {
         Some(ext) if ext == "jsonl" || ext == "json" => ProbeFormat::Jsonl,
         _ => ProbeFormat::Csv,
@@ -205,6 +236,7 @@ fn run_image(a: RunArgs) -> Result<()> {
     chip.set_timing(a.timing.map(|t| t.0));
     let mut per_core: Vec<CoreTiming> = Vec::new();
     for _ in 0..a.steps {
+        inputs.apply(&mut chip)?;
         chip.step()?;
         if let Some(w) = &mut writer {
             w.record(&chip)?;
@@ -253,9 +285,9 @@ fn print_timing(table: &CostTable, total: &StepTiming, steps: u64, per_core: &[C
     }
     let n = steps.max(1) as f64;
     let ns = |ps: u64| ps as f64 / 1000.0 / n;
-    let nj = |fj: u64| fj as f64 / 1e6;
+    let nj = |fj: u64| fj as f64 / 1e6 / n;
     writeln!(out, "timing model {} over {steps} steps (1 cycle = 1 ps of chip time)", table.name)?;
-    writeln!(out, "{:<22} {:>14} {:>16}", "phase", "ns / step", "energy (nJ)")?;
+    writeln!(out, "{:<22} {:>14} {:>16}", "phase", "ns / step", "nJ / step")?;
     let spiking_fj = total.synaptic_fj + total.update_fj + total.routing_fj;
     let rows: [(&str, Option<u64>, u64); 9] = [
         ("spiking", Some(total.spiking_ps), spiking_fj),
@@ -273,7 +305,12 @@ fn print_timing(table: &CostTable, total: &StepTiming, steps: u64, per_core: &[C
         writeln!(out, "{name:<22} {t:>14} {:>16.3}", nj(fj))?;
     }
     let rate = 1e12 * n / total.latency_ps.max(1) as f64;
-    writeln!(out, "the chip would run {rate:.0} steps/s and spend {:.3} nJ per step", nj(total.total_fj) / n)?;
+    writeln!(
+        out,
+        "the chip would run {rate:.0} steps/s and spend {:.3} nJ per step ({:.3} µJ over the run)",
+        nj(total.total_fj),
+        total.total_fj as f64 / 1e9
+    )?;
     if let Some(slow) = per_core.iter().max_by_key(|c| c.total_ps()) {
         writeln!(out, "slowest core: {} ({:.1} ns per step in the spiking phase)", slow.core, ns(slow.total_ps()))?;
     }
@@ -281,8 +318,8 @@ fn print_timing(table: &CostTable, total: &StepTiming, steps: u64, per_core: &[C
 }
 
 fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize>, timing: bool) -> Result<()> {
-    if !(seconds > 0.0 && seconds.is_finite()) {
-        bail!("--seconds must be a positive number, not {seconds}");
+    if !(seconds > 0.0 && seconds <= 3600.0) {
+        bail!("--seconds must be a number of seconds in (0, 3600], not {seconds}");
     }
     let time = Duration::from_secs_f64(seconds);
     let all_threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

@@ -36,7 +36,15 @@ enum Command {
         #[arg(short, long, value_name = "IMAGE")]
         out: PathBuf,
     },
-    /// Per-core and total resources of a netlist or an image.
+    /// Write the shipped controllers (the paper's one joint, Reacher and
+    /// Jaco netlists) into a directory, to read, change and compile.
+    Shipped {
+        /// The directory (created if missing).
+        #[arg(short, long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Per-core and total resources of a netlist or an image, and every
+    /// port, probe and named compartment.
     Report {
         /// A netlist (TOML) or an image (.img).
         file: PathBuf,
@@ -64,8 +72,12 @@ fn print_deviations(r: &Report) {
 }
 
 fn is_image(path: &Path) -> Result<bool> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    Ok(bytes.starts_with(&chip::image::MAGIC))
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(head[..n] == chip::image::MAGIC)
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -90,9 +102,23 @@ fn run(cli: Cli) -> Result<()> {
             print_deviations(&c.report);
             c.image.save(&image)?;
         }
+        Command::Shipped { out: dir } => {
+            for p in compiler::shipped::write_all(&dir).with_context(|| format!("writing into {}", dir.display()))? {
+                writeln!(out, "{}", p.display())?;
+            }
+        }
         Command::Report { file, json } => {
             let image = if is_image(&file)? {
-                chip::Image::load(&file)?
+                let image = chip::Image::load(&file)?;
+                let registry = chip::SnipRegistry::builtin();
+                if let Some(s) = image.snips.iter().find(|s| registry.create(s).is_none()) {
+                    anyhow::bail!(
+                        "{}: SNIP '{s}' is not registered in this chipemu (known: {})",
+                        file.display(),
+                        registry.names().collect::<Vec<_>>().join(", ")
+                    );
+                }
+                image
             } else {
                 let c = compile_file(&file)?;
                 print_deviations(&c.report);

@@ -4,8 +4,19 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use clap::Parser;
 use nalgebra::SVector;
 use plant::{arms, Arm, State};
+
+/// Time one dynamics step of Jaco2 (Euler) and of Reacher (RK4), about a
+/// second each, and print µs per step.
+#[derive(Parser)]
+#[command(name = "plant-bench", version)]
+struct Cli {
+    /// One JSON object per arm instead of a table.
+    #[arg(long)]
+    json: bool,
+}
 
 fn time_steps<const N: usize>(arm: &Arm<N>, q0: SVector<f64, N>, tau: SVector<f64, N>) -> (f64, u64) {
     let mut s = State::at_rest(q0);
@@ -25,7 +36,7 @@ fn time_steps<const N: usize>(arm: &Arm<N>, q0: SVector<f64, N>, tau: SVector<f6
 }
 
 fn main() {
-    let json = std::env::args().any(|a| a == "--json");
+    let json = Cli::parse().json;
     let jaco = arms::jaco2();
     let q0 = SVector::from(arms::JACO_START);
     let hold = jaco.gravity_forces(&q0);
