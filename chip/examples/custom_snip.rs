@@ -18,7 +18,7 @@ impl Snip for Booster {
         Phase::Mgmt
     }
     fn guard(&self, run: &RunState) -> bool {
-        run.time_step % 10 == 0
+        run.time_step.is_multiple_of(10)
     }
     fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError> {
         let cx = CxAddr::new(0, 0, 0);

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::{Mutex, Once};
 use std::time::{Duration, Instant};
 
 use chip::link::frame::{BiasFrame, ControlOp, ControlRequest};
@@ -26,22 +27,42 @@ pub struct BenchLine {
     pub n: u64,
 }
 
-struct ServerChild(Child);
+/// The `chipemu serve` this process started, where a termination signal
+/// can find it: Ctrl-C or SIGTERM stops the server too.
+static SERVER: Mutex<Option<Child>> = Mutex::new(None);
 
-impl Drop for ServerChild {
+/// Stops the server when dropped (the normal way out).
+struct ServerGuard;
+
+impl Drop for ServerGuard {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        stop_server();
     }
 }
 
-fn start_server(chipemu: &Path, board: &str) -> Result<ServerChild, HostError> {
+fn stop_server() {
+    if let Some(mut child) = SERVER.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+}
+
+fn start_server(chipemu: &Path, board: &str) -> Result<ServerGuard, HostError> {
+    static HANDLER: Once = Once::new();
+    HANDLER.call_once(|| {
+        // Exit as a signal would (128 + SIGINT), after stopping the server.
+        let _ = ctrlc::set_handler(|| {
+            stop_server();
+            std::process::exit(130);
+        });
+    });
     let child = Command::new(chipemu)
         .args(["serve", "--board", board])
         .stderr(Stdio::null())
         .spawn()
         .map_err(|source| HostError::Io { path: chipemu.display().to_string(), err: source })?;
-    let server = ServerChild(child);
+    *SERVER.lock().unwrap_or_else(|e| e.into_inner()) = Some(child);
+    let server = ServerGuard;
     let start = Instant::now();
     while IpcLink::connect(board).is_err() {
         if start.elapsed() > Duration::from_secs(10) {

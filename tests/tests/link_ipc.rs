@@ -142,3 +142,54 @@ fn a_host_without_a_server_says_so() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not running"), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(start.elapsed() < Duration::from_secs(5));
 }
+
+#[test]
+fn a_second_server_on_a_busy_board_is_refused() {
+    let server = Server::start("busy");
+    let o = Command::new(bin("chipemu")).args(["serve", "--board", &server.1]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("already has a running `chipemu serve`"), "{e}");
+    // The first server still serves.
+    let mut link = IpcLink::connect(&server.1).unwrap();
+    assert_eq!(link.request(&ControlRequest::new(ControlOp::Status, "")).unwrap().status, 0);
+}
+
+/// Processes whose command line contains `needle` (Linux /proc).
+fn processes_with(needle: &str) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let cmd = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains(needle) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn host_bench_stops_its_server_when_terminated() {
+    let mut bench = Command::new(bin("host"))
+        .args(["bench", "--round-trips", "10000000", "--seconds", "100"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let needle = format!("serve --board bench-{}", bench.id());
+    let start = Instant::now();
+    while processes_with(&needle).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(10), "host bench never started its server");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill").args(["-TERM", &bench.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let code = bench.wait().unwrap();
+    assert!(!code.success(), "a terminated bench does not report success");
+    let start = Instant::now();
+    while !processes_with(&needle).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(3), "the server outlived host bench");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

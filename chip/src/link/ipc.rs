@@ -86,14 +86,25 @@ pub fn serve(
         .subscriber_max_buffer_size(MAX_PORTS)
         .open_or_create()
         .map_err(iox("the read service"))?;
+    // One server per board: the control service holds one server port.
+    // A server that was killed leaves its port behind; free such ports first.
+    clean_dead_nodes();
     let control_service = node
         .service_builder(&control)
         .request_response::<ControlRequest, ControlResponse>()
+        .max_servers(1)
         .open_or_create()
-        .map_err(iox("the control service"))?;
+        .map_err(|e| {
+            LinkError::Busy(format!("board '{board}' has a control service this server cannot share ({e:?})"))
+        })?;
+    let server = control_service.server_builder().create().map_err(|e| match e {
+        iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => LinkError::Busy(
+            format!("board '{board}' already has a running `chipemu serve`; stop it or serve another --board"),
+        ),
+        e => iox("the control server")(e),
+    })?;
     let frames_in = write_service.subscriber_builder().create().map_err(iox("the write subscriber"))?;
     let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
-    let server = control_service.server_builder().create().map_err(iox("the control server"))?;
 
     let mut chip = match image {
         Some(img) => Some(Chip::new(&img, registry).map_err(|e| LinkError::Image(e.to_string()))?),

@@ -28,6 +28,9 @@ pub enum LinkError {
     /// The other side is gone or did not answer in time.
     #[error("the chip server {0}")]
     Disconnected(String),
+    /// The board is taken by another server.
+    #[error("{0}")]
+    Busy(String),
 }
 
 /// Sends bias frames to a chip and receives its spike frames.

@@ -451,8 +451,9 @@ fn plant_replay(arm: PlantArm, torques: PathBuf, out: PathBuf) -> Result<()> {
 }
 
 fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
-    if round_trips < 10 || !(seconds > 0.0 && seconds.is_finite()) {
-        bail!("--round-trips must be at least 10 and --seconds positive");
+    let in_range = (10..=10_000_000).contains(&round_trips) && seconds > 0.0 && seconds <= MAX_DURATION_S;
+    if !in_range {
+        bail!("--round-trips must be in 10..=10000000 and --seconds in (0, {MAX_DURATION_S}]");
     }
     let exe = std::env::current_exe().context("locating the host binary")?;
     let chipemu = exe.with_file_name("chipemu");
