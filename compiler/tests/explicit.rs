@@ -1,14 +1,13 @@
-//! Networks beyond the patterns: explicit weight matrices from `.npz`
-//! files, per-population voltage limits, mixed-sign synapse formats, the
-//! delay-slot limit in placement and NxSDK's decay convention.
+//! Networks beyond the patterns: explicit synapse lists, mixed-sign
+//! synapse formats, the delay-slot limit in placement and NxSDK's decay
+//! convention. (A 1000 × 1000 `.npz` matrix against the chip API is in
+//! tests/tests/sparse_matrix.rs, through the real binaries.)
 
 use std::fmt::Write;
 use std::path::Path;
 
-use chip::image::{Compression, SignMode, Synapse, SynapseFormat};
-use chip::networks::SplitMix;
-use chip::types::*;
-use chip::{Chip, CoreImage, CxProfile, Image, SnipRegistry};
+use chip::image::SignMode;
+use chip::{Chip, Image, SnipRegistry};
 use compiler::netlist::parse_str;
 
 fn compile(dir: &Path, text: &str) -> Result<Image, compiler::NetlistError> {
@@ -20,129 +19,6 @@ fn scratch(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("chipemu-explicit-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-const N: u32 = 1000;
-
-/// A seeded 1000 × 1000 sparse matrix (1 % dense) of mantissas −64…64
-/// (rows are targets), as (post, pre, mant) sorted by pre then post.
-fn random_matrix() -> Vec<(u32, u32, i16)> {
-    let mut rng = SplitMix(42);
-    let mut m = Vec::new();
-    for pre in 0..N {
-        let mut posts: Vec<u32> = (0..10).map(|_| rng.below(N as u64) as u32).collect();
-        posts.sort_unstable();
-        posts.dedup();
-        for post in posts {
-            let mant = rng.below(129) as i16 - 64;
-            if mant != 0 {
-                m.push((post, pre, mant));
-            }
-        }
-    }
-    m
-}
-
-/// The same network through the chip API: one core, limits 4 / 10, one
-/// input axon per source compartment.
-fn by_hand(m: &[(u32, u32, i16)]) -> Image {
-    let addr = CoreAddr::new(0, 0);
-    let mut core = CoreImage::new(addr);
-    core.pos_vm_limit = PosVmLimit::new(4).unwrap();
-    core.neg_vm_limit = NegVmLimit::new(10).unwrap();
-    let p = CxProfile::lif(Decay::new(1023).unwrap(), Decay::new(256).unwrap(), RefractDelay::new(1).unwrap());
-    for _ in 0..N {
-        core.add_cx(p, VthMant::new(100).unwrap(), BiasMant::new(300).unwrap(), BiasExp::new(1).unwrap());
-    }
-    let fmt = |sign| SynapseFormat {
-        weight_bits: 8,
-        sign,
-        weight_exp: WeightExp::new(0).unwrap(),
-        delay_bits: 3,
-        compression: Compression::Sparse { index_bits: 10 },
-    };
-    let exc = core.format(fmt(SignMode::Excitatory));
-    let inh = core.format(fmt(SignMode::Inhibitory));
-    for pre in 0..N {
-        let syns: Vec<Synapse> = m
-            .iter()
-            .filter(|s| s.1 == pre)
-            .map(|&(post, _, mant)| Synapse {
-                target: post as u16,
-                weight_mant: mant,
-                delay: Delay::new(3).unwrap(),
-                format: if mant < 0 { inh } else { exc },
-            })
-            .collect();
-        if !syns.is_empty() {
-            let axon = core.add_input_axon(syns);
-            core.connect(pre as u16, AxonAddr { core: addr, axon });
-        }
-    }
-    let mut img = Image::new("by_hand", 1);
-    img.cores.push(core);
-    for i in 0..N {
-        img.symbols.push(chip::image::Symbol { name: format!("n[{i}]"), cx: CxAddr::new(0, 0, i as u16) });
-    }
-    img
-}
-
-#[test]
-fn a_sparse_npz_matrix_with_voltage_limits_equals_the_chip_api_bit_for_bit() {
-    let dir = scratch("npz");
-    let m = random_matrix();
-    let coo = npyz::sparse::Coo {
-        shape: [N as u64, N as u64],
-        data: m.iter().map(|s| s.2 as i64).collect::<Vec<_>>(),
-        row: m.iter().map(|s| s.0 as u64).collect::<Vec<_>>(),
-        col: m.iter().map(|s| s.1 as u64).collect::<Vec<_>>(),
-    };
-    let mut npz = npyz::npz::NpzWriter::create(dir.join("w.npz")).unwrap();
-    coo.write_npz(&mut npz).unwrap();
-    drop(npz);
-    let text = r#"
-[network]
-name = "sparse"
-
-[[population]]
-name = "n"
-size = 1000
-decay_u = 1023
-decay_v = 256
-vth_mant = 100
-bias_mant = 300
-bias_exp = 1
-pos_vm_limit = 4
-neg_vm_limit = 10
-
-[[connection]]
-from = "n"
-to = "n"
-weights = "w.npz"
-weight_exp = 0
-delay = 3
-"#;
-    let compiled = compile(&dir, text).unwrap();
-    let hand = by_hand(&m);
-    let mut a = Chip::new(&compiled, &SnipRegistry::builtin()).unwrap();
-    let mut b = Chip::new(&hand, &SnipRegistry::builtin()).unwrap();
-    let (mut spikes, mut clipped) = (0u32, false);
-    for step in 1..=300 {
-        a.step().unwrap();
-        b.step().unwrap();
-        for i in 0..N {
-            let name = format!("n[{i}]");
-            let (x, y) = (compiled.lookup(&name).unwrap(), hand.lookup(&name).unwrap());
-            let got = (a.u(x).unwrap(), a.v(x).unwrap(), a.spiked(x).unwrap());
-            let want = (b.u(y).unwrap(), b.v(y).unwrap(), b.spiked(y).unwrap());
-            assert_eq!(got, want, "step {step}, {name}");
-            spikes += u32::from(got.2);
-            clipped |= got.1 == -1023;
-        }
-    }
-    assert!(spikes > 1000, "the network is active ({spikes} spikes)");
-    assert!(clipped, "the voltage floor of −1023 is reached");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
