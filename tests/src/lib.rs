@@ -4,7 +4,12 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::process::{Child, Stdio};
 use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use chip::link::frame::{ControlOp, ControlRequest};
+use chip::link::ipc::IpcLink;
 
 /// Path of the workspace binary `name` (built once per test process, in the
 /// same profile as the running tests).
@@ -48,5 +53,42 @@ impl Scratch {
 impl Drop for Scratch {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A `chipemu serve` child, shut down (or killed) when dropped.
+pub struct Server(pub Child, pub String);
+
+impl Server {
+    /// Starts `chipemu serve` on a board of its own, named after `tag` and
+    /// this process, and waits until it serves.
+    pub fn start(tag: &str) -> Server {
+        let board = format!("e2e-{}-{tag}", std::process::id());
+        let child =
+            Command::new(bin("chipemu")).args(["serve", "--board", &board]).stderr(Stdio::null()).spawn().unwrap();
+        // Wait until the services exist.
+        let start = Instant::now();
+        while IpcLink::connect(&board).is_err() {
+            assert!(start.elapsed() < Duration::from_secs(10), "the server did not come up");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Server(child, board)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Ok(mut link) = IpcLink::connect(&self.1) {
+            let _ = link.request(&ControlRequest::new(ControlOp::Shutdown, ""));
+        }
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
     }
 }

@@ -3,48 +3,13 @@
 //! dies, a server that dies, no server at all). Every test has its own
 //! board name, so they run in parallel, and stops its server.
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use chip::link::frame::{BiasEntry, BiasFrame, ControlOp, ControlRequest, FrameError};
 use chip::link::ipc::IpcLink;
 use chip::link::{Link, LinkError};
-use e2e::{bin, Scratch};
-
-/// A `chipemu serve` child, shut down (or killed) when dropped.
-struct Server(Child, String);
-
-impl Server {
-    fn start(tag: &str) -> Server {
-        let board = format!("e2e-{}-{tag}", std::process::id());
-        let child =
-            Command::new(bin("chipemu")).args(["serve", "--board", &board]).stderr(Stdio::null()).spawn().unwrap();
-        // Wait until the services exist.
-        let start = Instant::now();
-        while IpcLink::connect(&board).is_err() {
-            assert!(start.elapsed() < Duration::from_secs(10), "the server did not come up");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        Server(child, board)
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        if let Ok(mut link) = IpcLink::connect(&self.1) {
-            let _ = link.request(&ControlRequest::new(ControlOp::Shutdown, ""));
-        }
-        let deadline = Instant::now() + Duration::from_secs(2);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use e2e::{bin, Scratch, Server};
 
 fn host(args: &[&str]) -> Command {
     let mut c = Command::new(bin("host"));

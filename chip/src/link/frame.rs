@@ -12,6 +12,9 @@ pub const PROTOCOL_VERSION: u32 = 1;
 pub const MAX_BIASES: usize = 64;
 /// Spike counts one frame can carry (the Jaco controller reads 12).
 pub const MAX_PROBES: usize = 64;
+/// Most timesteps one frame may ask for, so that no frame holds the chip
+/// for long (1,000 steps of a full 128-core chip take about half a second).
+pub const MAX_STEPS_PER_FRAME: u32 = 1000;
 
 /// One bias write: the compartment (`CxAddr::to_word`) and its registers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
@@ -48,8 +51,8 @@ pub enum FrameError {
     /// The frame's version is not [`PROTOCOL_VERSION`].
     #[error("the frame has protocol version {0}; this chip speaks version 1")]
     Version(u32),
-    /// `len` exceeds the frame's capacity.
-    #[error("the frame announces {0} entries; a frame holds at most 64")]
+    /// `len` exceeds the frame's capacity or the image's bias channel.
+    #[error("the frame announces {0} entries; a frame holds at most 64, and no more than the image's bias ports")]
     Length(u32),
     /// `steps` is 0.
     #[error("the frame asks for 0 steps")]
@@ -63,6 +66,13 @@ pub enum FrameError {
     /// No image is loaded.
     #[error("no image is loaded")]
     NoImage,
+    /// `steps` exceeds [`MAX_STEPS_PER_FRAME`].
+    #[error("the frame asks for {0} steps; a frame runs at most 1000")]
+    TooManySteps(u32),
+    /// The chip could not run the frame (a SNIP or channel fault); the
+    /// server keeps serving, and a reset brings the chip back.
+    #[error("the chip could not run the frame (a SNIP or channel fault)")]
+    Failed,
 }
 
 impl FrameError {
@@ -75,6 +85,8 @@ impl FrameError {
             FrameError::NoSuchCompartment(_) => 4,
             FrameError::BiasRange(_) => 5,
             FrameError::NoImage => 6,
+            FrameError::TooManySteps(_) => 7,
+            FrameError::Failed => 8,
         }
     }
 
@@ -88,7 +100,9 @@ impl FrameError {
             3 => FrameError::NoSteps,
             4 => FrameError::NoSuchCompartment(0),
             5 => FrameError::BiasRange(0),
-            _ => FrameError::NoImage,
+            6 => FrameError::NoImage,
+            7 => FrameError::TooManySteps(0),
+            _ => FrameError::Failed,
         })
     }
 }
@@ -175,11 +189,14 @@ pub fn check(frame: &BiasFrame, exists: impl Fn(CxAddr) -> bool) -> Result<(), F
     if frame.steps == 0 {
         return Err(FrameError::NoSteps);
     }
+    if frame.steps > MAX_STEPS_PER_FRAME {
+        return Err(FrameError::TooManySteps(frame.steps));
+    }
     for (i, e) in frame.entries[..frame.len as usize].iter().enumerate() {
         if !CxAddr::from_word(e.cx).is_some_and(&exists) {
             return Err(FrameError::NoSuchCompartment(i as u32));
         }
-        if e.mant.abs() > crate::spec::BIAS_MANT_MAX as i32 || e.exp > crate::spec::BIAS_EXP_MAX as u32 {
+        if e.mant.unsigned_abs() > crate::spec::BIAS_MANT_MAX as u32 || e.exp > crate::spec::BIAS_EXP_MAX as u32 {
             return Err(FrameError::BiasRange(i as u32));
         }
     }

@@ -25,8 +25,8 @@ const HOT_POLL: Duration = Duration::from_millis(20);
 const IDLE_SLEEP: Duration = Duration::from_micros(200);
 /// How often the server looks for control requests.
 const CONTROL_POLL: Duration = Duration::from_millis(1);
-/// Ports per service: room for a host that died before it was cleaned up.
-const MAX_PORTS: usize = 4;
+/// Frames a subscriber buffers.
+const BUFFER: usize = 4;
 
 /// iceoryx2 logs at warning level by default (e.g. that it runs without a
 /// config file); keep it to errors unless `IOX2_LOG_LEVEL` says otherwise.
@@ -70,20 +70,22 @@ pub fn serve(
     quiet_logs();
     let [write, read, control] = service_names(board)?;
     let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+    // One host at a time: one publisher of bias frames, one subscriber of
+    // spike frames (a second host is refused when it connects).
     let write_service = node
         .service_builder(&write)
         .publish_subscribe::<BiasFrame>()
-        .max_publishers(MAX_PORTS)
-        .max_subscribers(MAX_PORTS)
-        .subscriber_max_buffer_size(MAX_PORTS)
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(BUFFER)
         .open_or_create()
         .map_err(iox("the write service"))?;
     let read_service = node
         .service_builder(&read)
         .publish_subscribe::<SpikeFrame>()
-        .max_publishers(MAX_PORTS)
-        .max_subscribers(MAX_PORTS)
-        .subscriber_max_buffer_size(MAX_PORTS)
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(BUFFER)
         .open_or_create()
         .map_err(iox("the read service"))?;
     // One server per board: the control service holds one server port.
@@ -107,7 +109,10 @@ pub fn serve(
     let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
 
     let mut chip = match image {
-        Some(img) => Some(Chip::new(&img, registry).map_err(|e| LinkError::Image(e.to_string()))?),
+        Some(img) => {
+            super::check_image(&img)?;
+            Some(Chip::new(&img, registry).map_err(|e| LinkError::Image(e.to_string()))?)
+        }
         None => None,
     };
     if let Some(c) = &mut chip {
@@ -152,7 +157,13 @@ pub fn serve(
                         eprintln!("chipemu serve: refused frame {}: {e}", frame.seq);
                         SpikeFrame::refused(frame.seq, e, errors)
                     }
-                    Err(e) => return Err(e),
+                    Err(e) => {
+                        // The server outlives whatever went wrong on the chip.
+                        stats.refused += 1;
+                        errors += 1;
+                        eprintln!("chipemu serve: frame {} failed: {e}", frame.seq);
+                        SpikeFrame::refused(frame.seq, super::frame::FrameError::Failed, errors)
+                    }
                 },
             };
             stats.frames += 1;
@@ -225,7 +236,11 @@ fn control_reply(
             let Some(path) = req.path() else {
                 return (ControlResponse::new(2, "the image path is not valid UTF-8"), false);
             };
-            match Image::load(path.as_ref()).and_then(|img| Chip::new(&img, registry)) {
+            let loaded = Image::load(path.as_ref())
+                .map_err(|e| e.to_string())
+                .and_then(|img| super::check_image(&img).map(|()| img).map_err(|e| format!("{path}: {e}")))
+                .and_then(|img| Chip::new(&img, registry).map_err(|e| format!("{path}: {e}")));
+            match loaded {
                 Ok(mut c) => {
                     c.set_timing(costs);
                     let name = c.image().name.clone();
@@ -233,7 +248,7 @@ fn control_reply(
                     *errors = 0;
                     (status(chip, 0, &name), false)
                 }
-                Err(e) => (ControlResponse::new(3, &format!("{path}: {e}")), false),
+                Err(e) => (ControlResponse::new(3, &e), false),
             }
         }
         op if op == ControlOp::Reset as u32 => match chip {
@@ -260,8 +275,11 @@ pub struct IpcLink {
     node: Node<ipc::Service>,
     frames_out: Publisher<ipc::Service, BiasFrame, ()>,
     frames_in: Subscriber<ipc::Service, SpikeFrame, ()>,
-    control: iceoryx2::port::client::Client<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    control: ControlPort,
     board: String,
+    /// The step counter the next reply should show before its own steps:
+    /// a reply that disagrees means another client reset or reloaded the chip.
+    clock: Option<u32>,
 }
 
 impl IpcLink {
@@ -279,29 +297,24 @@ impl IpcLink {
             .request_response::<ControlRequest, ControlResponse>()
             .open()
             .map_err(absent(board))?;
+        // A host that died keeps its ports until someone cleans up after it.
+        clean_dead_nodes();
+        let busy =
+            || LinkError::Busy(format!("board '{board}' is in use by another host; one host drives a board at a time"));
         let link = IpcLink {
-            frames_out: write_service.publisher_builder().create().map_err(iox("the write publisher"))?,
-            frames_in: read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?,
+            frames_out: write_service.publisher_builder().create().map_err(|_| busy())?,
+            frames_in: read_service.subscriber_builder().create().map_err(|_| busy())?,
             control: control_service.client_builder().create().map_err(iox("the control client"))?,
             node,
             board: board.to_string(),
+            clock: None,
         };
         Ok(link)
     }
 
     /// Sends a control request and waits for its response (at most [`REPLY_TIMEOUT`]).
     pub fn request(&mut self, req: &ControlRequest) -> Result<ControlResponse, LinkError> {
-        let pending = self.control.send_copy(*req).map_err(iox("sending a control request"))?;
-        let start = Instant::now();
-        loop {
-            if let Some(r) = pending.receive().map_err(iox("receiving a control response"))? {
-                return Ok(*r.payload());
-            }
-            if start.elapsed() > REPLY_TIMEOUT {
-                return Err(self.gone());
-            }
-            std::thread::yield_now();
-        }
+        ask(&self.control, req, &self.board)
     }
 
     /// Asks the server to load the image at `path`.
@@ -310,15 +323,12 @@ impl IpcLink {
         if r.status != 0 {
             return Err(LinkError::Image(r.message().to_string()));
         }
+        self.clock = Some(r.time_step);
         Ok(r)
     }
 
     fn gone(&self) -> LinkError {
-        LinkError::Disconnected(format!(
-            "on board '{}' did not answer within {} s",
-            self.board,
-            REPLY_TIMEOUT.as_secs()
-        ))
+        gone(&self.board)
     }
 
     /// The node, for waiting on signals.
@@ -340,6 +350,18 @@ impl Link for IpcLink {
                 if let Some(e) = super::frame::FrameError::from_code(reply.status) {
                     return Err(LinkError::Refused(e));
                 }
+                let expected = self.clock.map(|t| t.wrapping_add(frame.steps));
+                if expected.is_some_and(|t| t != reply.time_step) {
+                    self.clock = None;
+                    return Err(LinkError::Interrupted(format!(
+                        "the chip on board '{}' was reset or reloaded by another client during this run \
+                         (its step counter is {}, this run expected {})",
+                        self.board,
+                        reply.time_step,
+                        expected.unwrap_or_default()
+                    )));
+                }
+                self.clock = Some(reply.time_step);
                 return Ok(reply);
             }
             if start.elapsed() > REPLY_TIMEOUT {
@@ -354,7 +376,58 @@ impl Link for IpcLink {
         if r.status != 0 {
             return Err(LinkError::Image(r.message().to_string()));
         }
+        self.clock = Some(r.time_step);
         Ok(())
+    }
+}
+
+type ControlPort = iceoryx2::port::client::Client<ipc::Service, ControlRequest, (), ControlResponse, ()>;
+
+fn gone(board: &str) -> LinkError {
+    LinkError::Disconnected(format!("on board '{board}' did not answer within {} s", REPLY_TIMEOUT.as_secs()))
+}
+
+/// Sends `req` on `control` and waits for the response (at most [`REPLY_TIMEOUT`]).
+fn ask(control: &ControlPort, req: &ControlRequest, board: &str) -> Result<ControlResponse, LinkError> {
+    let pending = control.send_copy(*req).map_err(iox("sending a control request"))?;
+    let start = Instant::now();
+    loop {
+        if let Some(r) = pending.receive().map_err(iox("receiving a control response"))? {
+            return Ok(*r.payload());
+        }
+        if start.elapsed() > REPLY_TIMEOUT {
+            return Err(gone(board));
+        }
+        std::thread::yield_now();
+    }
+}
+
+/// A control-only client of a board's server (status, load, reset,
+/// shutdown), for tools beside the host that drives the board.
+pub struct ControlClient {
+    _node: Node<ipc::Service>,
+    control: ControlPort,
+    board: String,
+}
+
+impl ControlClient {
+    /// Connects to the control service of `board`.
+    pub fn connect(board: &str) -> Result<Self, LinkError> {
+        quiet_logs();
+        let [_, _, control] = service_names(board)?;
+        let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+        let service = node
+            .service_builder(&control)
+            .request_response::<ControlRequest, ControlResponse>()
+            .open()
+            .map_err(absent(board))?;
+        let control = service.client_builder().create().map_err(iox("the control client"))?;
+        Ok(ControlClient { _node: node, control, board: board.to_string() })
+    }
+
+    /// Sends a control request and waits for its response.
+    pub fn request(&mut self, req: &ControlRequest) -> Result<ControlResponse, LinkError> {
+        ask(&self.control, req, &self.board)
     }
 }
 

@@ -28,9 +28,12 @@ pub enum LinkError {
     /// The other side is gone or did not answer in time.
     #[error("the chip server {0}")]
     Disconnected(String),
-    /// The board is taken by another server.
+    /// The board is taken by another server or host.
     #[error("{0}")]
     Busy(String),
+    /// Another client reset or reloaded the chip in the middle of a run.
+    #[error("{0}")]
+    Interrupted(String),
 }
 
 /// Sends bias frames to a chip and receives its spike frames.
@@ -51,19 +54,7 @@ impl EmbeddedLink {
     /// Wraps a loaded chip; its image must run the I/O SNIP and probe at
     /// most [`MAX_PROBES`] compartments.
     pub fn new(chip: Chip) -> Result<Self, LinkError> {
-        if !chip.image().snips.iter().any(|s| s == IoSnip::NAME) {
-            return Err(LinkError::Image(format!(
-                "image '{}' does not run the '{}' SNIP",
-                chip.image().name,
-                IoSnip::NAME
-            )));
-        }
-        if chip.spike_probes().len() > MAX_PROBES {
-            return Err(LinkError::Image(format!(
-                "{} spike probes; a frame carries {MAX_PROBES}",
-                chip.spike_probes().len()
-            )));
-        }
+        check_image(chip.image())?;
         Ok(EmbeddedLink { chip, errors: 0 })
     }
 
@@ -83,10 +74,44 @@ impl EmbeddedLink {
     }
 }
 
+/// Whether an image can serve the control loop: it runs the I/O SNIP with
+/// its two channels, and a spike frame holds all its probes.
+pub fn check_image(image: &crate::Image) -> Result<(), LinkError> {
+    if !image.snips.iter().any(|s| s == IoSnip::NAME) {
+        return Err(LinkError::Image(format!("image '{}' does not run the '{}' SNIP", image.name, IoSnip::NAME)));
+    }
+    for ch in [IoSnip::BIAS_CHANNEL, IoSnip::SPIKE_CHANNEL] {
+        if !image.channels.iter().any(|c| c.name == ch) {
+            return Err(LinkError::Image(format!("image '{}' has no '{ch}' channel", image.name)));
+        }
+    }
+    if image.spike_probes.len() > MAX_PROBES {
+        return Err(LinkError::Image(format!(
+            "image '{}' has {} spike probes; a frame carries {MAX_PROBES}",
+            image.name,
+            image.spike_probes.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Bias entries the image's bias channel carries in one message.
+fn entries_fit(chip: &Chip) -> usize {
+    let words = chip.image().channels.iter().find(|c| c.name == IoSnip::BIAS_CHANNEL).map_or(0, |c| c.message_words);
+    (words as usize).saturating_sub(3) / 3
+}
+
 /// Runs one frame on `chip` through the I/O SNIP: the shared chip side of
 /// every transport. A refused frame changes nothing on the chip.
 pub fn serve_frame(chip: &mut Chip, frame: &BiasFrame, errors: &mut u32) -> Result<SpikeFrame, LinkError> {
-    if let Err(e) = check(frame, |cx| chip.v(cx).is_ok()) {
+    let checked = check(frame, |cx| chip.v(cx).is_ok()).and_then(|()| {
+        if frame.len as usize > entries_fit(chip) {
+            Err(FrameError::Length(frame.len))
+        } else {
+            Ok(())
+        }
+    });
+    if let Err(e) = checked {
         *errors += 1;
         return Err(LinkError::Refused(e));
     }
