@@ -16,21 +16,46 @@ pub struct Loc {
 }
 
 impl Loc {
-    /// The location of byte `offset` in `text`.
+    /// The location of byte `offset` in `text` (scans the text; for many
+    /// lookups in one file use [`Lines`]).
     pub fn at(file: &Path, text: &str, offset: usize) -> Self {
-        let mut end = offset.min(text.len());
-        while !text.is_char_boundary(end) {
+        Lines::new(text).loc(file, offset)
+    }
+}
+
+/// Where each line of a text starts, so that a byte offset becomes a line
+/// and column without rescanning the text.
+pub struct Lines<'a> {
+    text: &'a str,
+    starts: Vec<usize>,
+}
+
+impl<'a> Lines<'a> {
+    /// Indexes `text`.
+    pub fn new(text: &'a str) -> Self {
+        let starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        Lines { text, starts }
+    }
+
+    /// The location of byte `offset` (1-based line and column in characters).
+    pub fn loc(&self, file: &Path, offset: usize) -> Loc {
+        let mut end = offset.min(self.text.len());
+        while !self.text.is_char_boundary(end) {
             end -= 1;
         }
-        let before = &text[..end];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        let line = self.starts.partition_point(|&s| s <= end);
+        let start = self.starts[line - 1];
+        let column = self.text[start..end].chars().count() + 1;
         Loc { file: file.to_path_buf(), line, column }
     }
 }
 
 impl fmt::Display for Loc {
+    /// `file:line:column`, or just `file` for the file as a whole (line 0).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line == 0 {
+            return write!(f, "{}", self.file.display());
+        }
         write!(f, "{}:{}:{}", self.file.display(), self.line, self.column)
     }
 }
@@ -51,5 +76,25 @@ impl NetlistError {
     /// An error at `loc`.
     pub fn new(loc: &Loc, element: impl Into<String>, rule: impl Into<String>) -> Self {
         NetlistError { loc: loc.clone(), element: element.into(), rule: rule.into() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_become_lines_and_columns() {
+        let text = "a\nbé c\n\nd";
+        let at = |o| {
+            let l = Lines::new(text).loc(Path::new("f"), o);
+            (l.line, l.column)
+        };
+        assert_eq!(at(0), (1, 1));
+        assert_eq!(at(2), (2, 1));
+        assert_eq!(at(5), (2, 3), "é is one character of two bytes");
+        assert_eq!(at(4), (2, 2), "inside é: the character's start");
+        assert_eq!(at(9), (4, 1));
+        assert_eq!(at(99), (4, 2), "past the end: the end");
     }
 }

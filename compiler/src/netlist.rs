@@ -425,31 +425,42 @@ impl Network {
 pub type ReadFile<'a> = &'a dyn Fn(&Path) -> std::io::Result<Vec<u8>>;
 
 /// Reads files from disk, refusing anything but regular files and anything
-/// larger than [`MAX_FILE_BYTES`].
+/// larger than its kind's limit: [`MAX_NETLIST_BYTES`] for netlists (`.toml`),
+/// [`MAX_WEIGHTS_BYTES`] for weight files.
 pub fn read_disk(path: &Path) -> std::io::Result<Vec<u8>> {
     let meta = std::fs::metadata(path)?;
     if !meta.is_file() {
         return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file"));
     }
-    if meta.len() > MAX_FILE_BYTES {
+    let (limit, kind) = if path.extension().is_some_and(|e| e == "toml") {
+        (MAX_NETLIST_BYTES, "a netlist file; large connectivity belongs in a weights file (.npy/.npz)")
+    } else {
+        (MAX_WEIGHTS_BYTES, "a weights file")
+    };
+    if meta.len() > limit {
         return Err(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
-            format!("{} bytes; netlist and weight files are at most {MAX_FILE_BYTES}", meta.len()),
+            format!("{} bytes, over the {limit} bytes of {kind}", meta.len()),
         ));
     }
     std::fs::read(path)
 }
 
-/// Largest netlist or weight file read, in bytes.
-pub const MAX_FILE_BYTES: u64 = 1 << 30;
+/// Largest netlist file read, in bytes (about 250,000 connection tables).
+pub const MAX_NETLIST_BYTES: u64 = 16 << 20;
+/// Largest weights file read, in bytes.
+pub const MAX_WEIGHTS_BYTES: u64 = 256 << 20;
 /// Deepest chain of `[[instance]]` files.
 pub const MAX_INSTANCE_DEPTH: usize = 32;
-/// Most compartments a network may declare: a full board's.
-pub const MAX_COMPARTMENTS: u64 =
-    (chip::spec::MAX_CHIPS * chip::spec::CORES_PER_CHIP * chip::spec::MAX_COMPARTMENTS) as u64;
-/// Most synapses a network may declare (far beyond what fits a board's
-/// synapse memory at 8-bit weights; a bound on what is allocated).
-pub const MAX_SYNAPSES: u64 = 1 << 28;
+/// Most instances one network expands.
+pub const MAX_INSTANCES: usize = 1 << 16;
+/// Most compartments a network may declare: 64 full chips (8,388,608),
+/// which keeps a compile within about a gigabyte of memory.
+pub const MAX_COMPARTMENTS: u64 = 1 << 23;
+/// Most synapses a network may declare: about what one chip's synapse
+/// memory holds at 8-bit sparse weights, which keeps a compile under a
+/// gigabyte of memory.
+pub const MAX_SYNAPSES: u64 = 1 << 23;
 /// Most spikes one spike source may list.
 pub const MAX_SOURCE_SPIKES: u64 = 1 << 24;
 
@@ -468,6 +479,13 @@ pub fn load_with(path: &Path, read: ReadFile) -> Result<Network, NetlistError> {
 /// Parses netlist text as if read from `path`; instances and weight files
 /// resolve relative to `path`'s directory, on disk.
 pub fn parse_str(path: &Path, text: &str) -> Result<Network, NetlistError> {
+    if text.len() as u64 > MAX_NETLIST_BYTES {
+        return Err(NetlistError::new(
+            &whole_file(path),
+            "",
+            format!("{} bytes of netlist text; a netlist is at most {MAX_NETLIST_BYTES}", text.len()),
+        ));
+    }
     let mut net = Network::empty(path);
     Resolver::new(&mut net, &read_disk).text(path, text, "", true, &mut vec![path.to_path_buf()])?;
     finish(net)
@@ -479,9 +497,29 @@ fn finish(net: Network) -> Result<Network, NetlistError> {
     Ok(net)
 }
 
+/// One netlist file: its text (for locations) and what it says.
+struct Parsed {
+    text: String,
+    spec: FileSpec,
+}
+
+impl Parsed {
+    fn new(path: &Path, text: String) -> Result<Self, NetlistError> {
+        let spec: FileSpec = toml::from_str(&text).map_err(|e| {
+            let loc = crate::error::Lines::new(&text).loc(path, e.span().map_or(0, |s| s.start));
+            NetlistError::new(&loc, "", e.message().trim().to_string())
+        })?;
+        Ok(Parsed { text, spec })
+    }
+}
+
 struct Resolver<'a> {
     net: &'a mut Network,
     read: ReadFile<'a>,
+    /// Files read so far, parsed.
+    parsed: HashMap<PathBuf, std::rc::Rc<Parsed>>,
+    /// Instances expanded so far.
+    instances: usize,
     /// Full name → node, for reference resolution.
     names: HashMap<String, Node>,
     /// Compartments and synapses declared so far, against the bounds.
@@ -495,7 +533,7 @@ fn whole_file(path: &Path) -> Loc {
 
 impl<'a> Resolver<'a> {
     fn new(net: &'a mut Network, read: ReadFile<'a>) -> Self {
-        Resolver { net, read, names: HashMap::new(), compartments: 0, synapses: 0 }
+        Resolver { net, read, parsed: HashMap::new(), instances: 0, names: HashMap::new(), compartments: 0, synapses: 0 }
     }
 
     fn file(&mut self, path: &Path, prefix: &str, top: bool, stack: &mut Vec<PathBuf>) -> Result<(), NetlistError> {
@@ -527,11 +565,22 @@ impl<'a> Resolver<'a> {
         top: bool,
         stack: &mut Vec<PathBuf>,
     ) -> Result<(), NetlistError> {
-        let at = |offset: usize| Loc::at(path, text, offset);
-        let spec: FileSpec = toml::from_str(text).map_err(|e| {
-            let loc = at(e.span().map_or(0, |s| s.start));
-            NetlistError::new(&loc, "", e.message().trim().to_string())
-        })?;
+        let parsed = Parsed::new(path, text.to_string())?;
+        self.resolve(path, &parsed, prefix, top, stack)
+    }
+
+    /// Adds the contents of one parsed file, its names prefixed by `prefix`.
+    fn resolve(
+        &mut self,
+        path: &Path,
+        parsed: &Parsed,
+        prefix: &str,
+        top: bool,
+        stack: &mut Vec<PathBuf>,
+    ) -> Result<(), NetlistError> {
+        let lines = crate::error::Lines::new(&parsed.text);
+        let at = |offset: usize| lines.loc(path, offset);
+        let spec = &parsed.spec;
         let network = spec.network.get_ref();
         if top {
             self.net.name = network.name.clone();
@@ -591,27 +640,37 @@ impl<'a> Resolver<'a> {
                     format!("instances nest deeper than {MAX_INSTANCE_DEPTH} files"),
                 ));
             }
-            let bytes = (self.read)(&child).map_err(|e| {
-                NetlistError::new(
-                    &at(i.netlist.span().start),
-                    element.clone(),
-                    format!("cannot read {}: {e}", child.display()),
-                )
-            })?;
-            let text = String::from_utf8(bytes).map_err(|_| {
-                NetlistError::new(
-                    &at(i.netlist.span().start),
+            self.instances += 1;
+            if self.instances > MAX_INSTANCES {
+                return Err(NetlistError::new(
+                    &loc,
                     element,
-                    format!("{} is not UTF-8 text", child.display()),
-                )
-            })?;
+                    format!("the network has more than {MAX_INSTANCES} instances"),
+                ));
+            }
+            // Each file is read and parsed once, however often it is instantiated.
+            let child_parsed = match self.parsed.get(&child) {
+                Some(p) => p.clone(),
+                None => {
+                    let nloc = at(i.netlist.span().start);
+                    let bytes = (self.read)(&child).map_err(|e| {
+                        NetlistError::new(&nloc, element.clone(), format!("cannot read {}: {e}", child.display()))
+                    })?;
+                    let text = String::from_utf8(bytes).map_err(|_| {
+                        NetlistError::new(&nloc, element.clone(), format!("{} is not UTF-8 text", child.display()))
+                    })?;
+                    let p = std::rc::Rc::new(Parsed::new(&child, text)?);
+                    self.parsed.insert(child.clone(), p.clone());
+                    p
+                }
+            };
             stack.push(child.clone());
-            let r = self.text(&child, &text, &format!("{prefix}{}.", i.name.get_ref()), false, stack);
+            let r = self.resolve(&child, &child_parsed, &format!("{prefix}{}.", i.name.get_ref()), false, stack);
             stack.pop();
             r?;
         }
-        self.populations(&spec, prefix, &at)?;
-        self.sources(&spec, prefix, &at)?;
+        self.populations(spec, prefix, &at)?;
+        self.sources(spec, prefix, &at)?;
         for (k, c) in spec.connection.iter().enumerate() {
             self.connection(c, k, prefix, path, &at)?;
         }
@@ -665,9 +724,8 @@ impl<'a> Resolver<'a> {
                     &loc,
                     element,
                     format!(
-                        "size {size} brings the network to {} compartments; a board of {} chips holds {MAX_COMPARTMENTS}",
-                        self.compartments,
-                        chip::spec::MAX_CHIPS
+                        "size {size} brings the network to {} compartments; a netlist holds at most {MAX_COMPARTMENTS}",
+                        self.compartments
                     ),
                 ));
             }
