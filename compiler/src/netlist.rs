@@ -533,7 +533,15 @@ fn whole_file(path: &Path) -> Loc {
 
 impl<'a> Resolver<'a> {
     fn new(net: &'a mut Network, read: ReadFile<'a>) -> Self {
-        Resolver { net, read, parsed: HashMap::new(), instances: 0, names: HashMap::new(), compartments: 0, synapses: 0 }
+        Resolver {
+            net,
+            read,
+            parsed: HashMap::new(),
+            instances: 0,
+            names: HashMap::new(),
+            compartments: 0,
+            synapses: 0,
+        }
     }
 
     fn file(&mut self, path: &Path, prefix: &str, top: bool, stack: &mut Vec<PathBuf>) -> Result<(), NetlistError> {

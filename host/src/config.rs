@@ -7,6 +7,10 @@ use crate::run::SnnSettings;
 
 /// The shipped parameters.
 const SHIPPED: &str = include_str!("../controllers.toml");
+/// The largest magnitude any controller number may have.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+/// The longest velocity window, steps.
+pub const MAX_WINDOW: usize = 10_000;
 
 /// One arm's controller parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -29,9 +33,53 @@ pub struct Controllers {
 }
 
 impl Controllers {
-    /// Parses a controllers file; `origin` names it in errors.
+    /// Parses a controllers file and checks its numbers; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| format!("{origin}: {e}"))
+        let c: Controllers = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        c.check().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(c)
+    }
+
+    /// Every number is finite and within ±[`MAX_MAGNITUDE`]; steps, time
+    /// constants and windows are positive.
+    pub fn check(&self) -> Result<(), String> {
+        fn walk(v: &serde_json::Value, key: &str) -> Result<(), String> {
+            match v {
+                serde_json::Value::Object(m) => m
+                    .iter()
+                    .try_for_each(|(k, v)| walk(v, &if key.is_empty() { k.clone() } else { format!("{key}.{k}") })),
+                serde_json::Value::Array(a) => {
+                    a.iter().enumerate().try_for_each(|(i, v)| walk(v, &format!("{key}[{i}]")))
+                }
+                // serde_json writes a non-finite float as null.
+                serde_json::Value::Null => Err(format!("{key} is not a finite number")),
+                serde_json::Value::Number(n) => match n.as_f64() {
+                    Some(x) if x.abs() <= MAX_MAGNITUDE => Ok(()),
+                    _ => Err(format!("{key} = {n} is outside ±{MAX_MAGNITUDE}")),
+                },
+                _ => Ok(()),
+            }
+        }
+        walk(&serde_json::to_value(self).map_err(|e| e.to_string())?, "")?;
+        for (arm, t) in [("jaco", &self.jaco), ("reacher", &self.reacher)] {
+            let s = &t.snn;
+            let positive = [
+                ("snn.angle_step_rad", s.angle_step_rad),
+                ("snn.cpu.tau_fac_ms", s.cpu.tau_fac_ms),
+                ("snn.cpu.tau_psi_ms", s.cpu.tau_psi_ms),
+                ("snn.encoding.max_bias", s.encoding.max_bias),
+            ];
+            if let Some((k, v)) = positive.iter().find(|(_, v)| *v <= 0.0) {
+                return Err(format!("{arm}.{k} = {v} must be positive"));
+            }
+            if !(1..=MAX_WINDOW).contains(&s.velocity_window_steps) {
+                return Err(format!(
+                    "{arm}.snn.velocity_window_steps = {} is outside 1..={MAX_WINDOW}",
+                    s.velocity_window_steps
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The tuning of the arm a shipped netlist controls (`jaco`, `reacher`;
@@ -62,6 +110,24 @@ mod tests {
         let c = shipped();
         let text = toml::to_string(&c).unwrap();
         assert_eq!(Controllers::parse(&text, "round trip").unwrap(), c);
+    }
+
+    #[test]
+    fn numbers_out_of_range_are_refused_with_their_key() {
+        for (from, to, key) in [
+            ("w_motor = 6.635828", "w_motor = inf", "jaco.snn.cpu.w_motor is not a finite number"),
+            ("w_motor = 6.635828", "w_motor = 1e300", "jaco.snn.cpu.w_motor = 1e+300 is outside"),
+            ("velocity_window_steps = 10", "velocity_window_steps = 0", "velocity_window_steps = 0 is outside"),
+            (
+                "angle_step_rad = 0.00132",
+                "angle_step_rad = -0.001",
+                "jaco.snn.angle_step_rad = -0.001 must be positive",
+            ),
+        ] {
+            let bad = SHIPPED.replacen(from, to, 1);
+            let e = Controllers::parse(&bad, "x.toml").unwrap_err();
+            assert!(e.starts_with("x.toml: ") && e.contains(key), "{e}");
+        }
     }
 
     #[test]

@@ -13,27 +13,50 @@ use crate::run::HostError;
 /// lines and a header line. Errors name the file and line; `wrong_width`
 /// words the error for a row of another length.
 pub fn read_rows(path: &Path, width: usize, wrong_width: impl Fn(usize) -> String) -> Result<Vec<Vec<f64>>, HostError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| HostError::Io { path: path.display().to_string(), err: source })?;
+    let io = |err| HostError::Io { path: path.display().to_string(), err };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() || meta.len() > MAX_ROWS_BYTES {
+        let why = format!("not a regular file of at most {MAX_ROWS_BYTES} bytes");
+        return Err(io(std::io::Error::new(std::io::ErrorKind::InvalidInput, why)));
+    }
+    let text = std::fs::read_to_string(path).map_err(io)?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
-        if line.is_empty() || (i == 0 && line.chars().any(|c| c.is_ascii_alphabetic())) {
+        // A header names its columns: every field starts with a letter and
+        // none is a number (so `nan,inf` is a row, and refused below).
+        let header = i == 0
+            && line.split(',').all(|f| {
+                let f = f.trim();
+                f.starts_with(|c: char| c.is_ascii_alphabetic()) && f.parse::<f64>().is_err()
+            });
+        if line.is_empty() || header {
             continue;
         }
-        let values: Result<Vec<f64>, _> = line.split(',').map(|v| v.trim().parse::<f64>()).collect();
         let bad = |why: String| HostError::Ports(format!("{}:{}: {why}", path.display(), i + 1));
-        let values = values.map_err(|e| bad(format!("not a number ({e})")))?;
-        if values.len() != width {
-            return Err(bad(wrong_width(values.len())));
+        let fields = line.split(',').count();
+        if fields != width {
+            return Err(bad(wrong_width(fields)));
         }
-        if let Some(v) = values.iter().find(|v| !v.is_finite()) {
-            return Err(bad(format!("{v} is not finite")));
+        let mut values = Vec::with_capacity(width);
+        for f in line.split(',').map(str::trim) {
+            // Decimal notation only: Rust would also read "inf" and "nan".
+            let decimal = !f.is_empty() && f.chars().all(|c| c.is_ascii_digit() || "+-.eE".contains(c));
+            match f.parse::<f64>() {
+                Ok(v) if decimal && v.is_finite() && v.abs() <= MAX_VALUE => values.push(v),
+                Ok(v) if decimal && v.is_finite() => return Err(bad(format!("{f} is beyond ±{MAX_VALUE}"))),
+                _ => return Err(bad(format!("'{f}' is not a finite decimal number"))),
+            }
         }
         rows.push(values);
     }
     Ok(rows)
 }
+
+/// Largest row file read, bytes.
+pub const MAX_ROWS_BYTES: u64 = 256 << 20;
+/// Largest magnitude of a number in a row file (torques in N·m, times in s, angles in rad).
+pub const MAX_VALUE: f64 = 1e6;
 
 /// Reads one torque row of N joint torques per line (see [`read_rows`]).
 pub fn read_torques<const N: usize>(path: &Path) -> Result<Vec<SVector<f64, N>>, HostError> {
@@ -49,6 +72,13 @@ pub fn replay_to_csv<const N: usize>(
     out: &Path,
 ) -> Result<usize, HostError> {
     let samples = replay(arm, State::at_rest(SVector::from(q0)), torques);
+    if let Some(k) = samples.iter().position(|s| s.q.iter().chain(&s.qd).any(|x| !x.is_finite())) {
+        return Err(HostError::Unstable(format!(
+            "the arm's state is no longer finite after torque row {k} of {}: nothing written to {}",
+            torques.len(),
+            out.display()
+        )));
+    }
     let io = |source| HostError::Io { path: out.display().to_string(), err: source };
     let mut f = std::io::BufWriter::new(std::fs::File::create(out).map_err(io)?);
     let mut header = vec!["t".to_string()];

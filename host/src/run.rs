@@ -34,6 +34,9 @@ pub enum HostError {
     /// A target cannot be reached.
     #[error("{0}")]
     Target(String),
+    /// The arm's state stopped being finite: the run is stopped, not written.
+    #[error("{0}")]
+    Unstable(String),
     /// Writing the outputs failed.
     #[error("{path}: {err}")]
     Io {
@@ -353,6 +356,7 @@ pub fn run_schedule<const N: usize>(
                 joint_control(arm, &s.q, &s.qd, &goal, &SVector::zeros(), kp, kv)
             };
             arm.step(&mut s, &u);
+            finite(&s, controller)?;
             record(&mut rec, &s, &goal);
         }
         return Ok(rec);
@@ -436,12 +440,26 @@ pub fn run_schedule<const N: usize>(
             }
         };
         arm.step(&mut s, &u);
+        finite(&s, controller)?;
         if let Actuation::Torque(_) = setup.actuation {
             cmd = s.q; // no commanded angle: record where the joint is
         }
         record(&mut rec, &s, &cmd);
     }
     Ok(rec)
+}
+
+/// Stops a run whose arm state is no longer finite (a controller or a
+/// plant that diverged) instead of recording NaN.
+fn finite<const N: usize>(s: &State<N>, controller: ControllerKind) -> Result<(), HostError> {
+    if s.q.iter().chain(s.qd.iter()).all(|x| x.is_finite()) {
+        return Ok(());
+    }
+    Err(HostError::Unstable(format!(
+        "the arm's state is no longer finite at t = {:.3} s under {}; the run is stopped",
+        s.t,
+        controller.name()
+    )))
 }
 
 /// Compiles an arm's controller: the netlist at `path`, or the arm's

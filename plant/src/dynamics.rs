@@ -134,7 +134,7 @@ impl<const N: usize> Arm<N> {
         tau: &SVector<f64, N>,
     ) -> SVector<f64, N> {
         let (m, rhs) = self.terms(q, qd, tau);
-        m.cholesky().expect("the mass matrix is positive definite").solve(&rhs)
+        solve_spd(m, &rhs)
     }
 
     /// M(q) and the right-hand side τ − b − D q̇ + τ_limit, from one set of frames.
@@ -175,7 +175,7 @@ impl<const N: usize> Arm<N> {
                 for (i, b) in self.bodies.iter().enumerate() {
                     m[(i, i)] += h * b.damping;
                 }
-                let qdd = m.cholesky().expect("the mass matrix is positive definite").solve(&rhs);
+                let qdd = solve_spd(m, &rhs);
                 s.qd += qdd * h;
                 s.q += s.qd * h;
             }
@@ -195,4 +195,11 @@ impl<const N: usize> Arm<N> {
         }
         s.t += h;
     }
+}
+
+/// Solves M x = b for the (symmetric positive definite) mass matrix. M is
+/// positive definite at every finite state; at a state that is not finite
+/// the answer is NaN, which callers check for, rather than a panic.
+fn solve_spd<const N: usize>(m: SMatrix<f64, N, N>, b: &SVector<f64, N>) -> SVector<f64, N> {
+    m.cholesky().map_or_else(|| SVector::from_element(f64::NAN), |c| c.solve(b))
 }

@@ -70,14 +70,17 @@ impl<const N: usize> Osc<N> {
         let j_full = arm.ee_jacobian(q);
         let j = DMatrix::from_fn(rows.len(), N, |r, col| j_full[(rows[r], col)]);
         let m = arm.mass_matrix(q);
-        let m_inv = m.try_inverse().expect("the mass matrix is invertible");
+        // The mass matrix is invertible at every finite state; elsewhere the
+        // torque comes out NaN, which the closed loop reports.
+        let m_inv = m.try_inverse().unwrap_or_else(|| m.map(|_| f64::NAN));
         let m_inv_d = DMatrix::from_fn(N, N, |r, col| m_inv[(r, col)]);
         // Task-space inertia, inverted or pseudo-inverted as abr_control does.
         let mx_inv = &j * &m_inv_d * j.transpose();
+        let nan = || mx_inv.map(|_| f64::NAN);
         let mx = if mx_inv.determinant().abs() >= 1e-3 {
-            mx_inv.clone().try_inverse().expect("determinant checked")
+            mx_inv.clone().try_inverse().unwrap_or_else(nan)
         } else {
-            mx_inv.clone().pseudo_inverse(1e-4).expect("SVD converges")
+            mx_inv.clone().pseudo_inverse(1e-4).unwrap_or_else(|_| nan())
         };
         // Error, current minus target.
         let mut u_task = [0.0; 6];
