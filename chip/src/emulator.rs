@@ -115,22 +115,12 @@ impl Chip {
         let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup, &mut shared)).collect());
         let states = image.cores.iter().map(CoreState::new).collect();
         let channels = Channels::new(&image.channels);
-        let mut snips = Vec::new();
-        for name in &image.snips {
-            let snip = registry.create(name).ok_or_else(|| ImageError::Invalid {
-                element: format!("SNIP '{name}'"),
-                rule: format!("is not registered (known: {})", registry.names().collect::<Vec<_>>().join(", ")),
-            })?;
-            for (ch, dir) in snip.channels() {
-                if channels.spec(ch).map(|s| s.dir) != Some(dir) {
-                    return Err(ImageError::Invalid {
-                        element: format!("SNIP '{name}'"),
-                        rule: format!("needs channel '{ch}' ({dir:?}) declared in the image"),
-                    });
-                }
-            }
-            snips.push(LoadedSnip { name: name.clone(), snip });
-        }
+        registry.check(image)?;
+        let snips = image
+            .snips
+            .iter()
+            .map(|name| LoadedSnip { name: name.clone(), snip: registry.create(name).expect("checked") })
+            .collect();
         let mut stimuli = image.stimuli.clone();
         stimuli.sort_by_key(|s| s.time); // stable: same-step spikes keep image order
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -776,6 +776,18 @@ impl Image {
         std::fs::write(path, self.to_bytes()).map_err(|err| ImageError::Io { path: path.display().to_string(), err })
     }
 
+    /// [`Image::load`], and every SNIP it names is in `registry` with its
+    /// channels: what [`crate::Chip::new`] needs, refused up front with the
+    /// file named. `chipemu run`, `chipemu serve` and `netlist report` load
+    /// images this way.
+    pub fn load_for(path: &Path, registry: &crate::SnipRegistry) -> Result<Self, ImageError> {
+        let image = Self::load(path)?;
+        registry
+            .check(&image)
+            .map_err(|e| ImageError::File { path: path.display().to_string(), error: Box::new(e) })?;
+        Ok(image)
+    }
+
     /// Reads and validates the image at `path`: a regular file of at most
     /// [`MAX_IMAGE_BYTES`]. Every error names the file.
     pub fn load(path: &Path) -> Result<Self, ImageError> {

@@ -284,6 +284,25 @@ impl SnipRegistry {
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.factories.keys().map(String::as_str)
     }
+    /// Checks that every SNIP `image` names is registered here and that the
+    /// image declares the channels each one uses.
+    pub fn check(&self, image: &crate::Image) -> Result<(), crate::ImageError> {
+        for name in &image.snips {
+            let snip = self.create(name).ok_or_else(|| crate::ImageError::Invalid {
+                element: format!("SNIP '{name}'"),
+                rule: format!("is not registered (known: {})", self.names().collect::<Vec<_>>().join(", ")),
+            })?;
+            for (ch, dir) in snip.channels() {
+                if image.channels.iter().find(|c| c.name == ch).map(|c| c.dir) != Some(dir) {
+                    return Err(crate::ImageError::Invalid {
+                        element: format!("SNIP '{name}'"),
+                        rule: format!("needs channel '{ch}' ({dir:?}) declared in the image"),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for SnipRegistry {

@@ -92,3 +92,53 @@ impl Drop for Server {
         let _ = self.0.wait();
     }
 }
+
+/// What [`watched`] saw of a command.
+pub struct Watched {
+    /// Exit status and what it printed.
+    pub output: std::process::Output,
+    /// Wall-clock time to exit.
+    pub time: Duration,
+    /// Peak resident memory, KiB (VmHWM from /proc, polled while it ran).
+    pub peak_kib: u64,
+}
+
+/// Runs `cmd` to completion, killing it (and failing) after `limit`,
+/// watching its peak memory as it goes.
+pub fn watched(cmd: &mut Command, limit: Duration) -> Watched {
+    use std::io::Read;
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("the command starts");
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let _ = r.read_to_end(&mut buf);
+            buf
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().expect("piped")));
+    let err = drain(Box::new(child.stderr.take().expect("piped")));
+    let status_file = format!("/proc/{}/status", child.id());
+    let (start, mut peak_kib) = (Instant::now(), 0u64);
+    let status = loop {
+        if let Ok(text) = std::fs::read_to_string(&status_file) {
+            let hwm = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok());
+            peak_kib = peak_kib.max(hwm.unwrap_or(0));
+        }
+        if let Some(s) = child.try_wait().expect("waiting works") {
+            break s;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{cmd:?} ran longer than {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let time = start.elapsed();
+    let output =
+        std::process::Output { status, stdout: out.join().unwrap_or_default(), stderr: err.join().unwrap_or_default() };
+    Watched { output, time, peak_kib }
+}

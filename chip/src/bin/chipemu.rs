@@ -144,7 +144,7 @@ const MAX_STEPS: u32 = 1_000_000_000;
 const MAX_THREADS: i64 = 1024;
 
 fn main() -> ExitCode {
-    chip::cli::exit_code("chipemu", run(Cli::parse()))
+    chip::cli::exit_code("chipemu", run(chip::cli::parse("chipemu")))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -155,7 +155,7 @@ fn run(cli: Cli) -> Result<()> {
             run_image(RunArgs { path: image, steps, probes, out, format, inputs, threads, timing })
         }
         Command::Serve { board, image, costs } => {
-            let image = image.map(|p| Image::load(&p)).transpose()?;
+            let image = image.map(|p| Image::load_for(&p, &SnipRegistry::builtin())).transpose()?;
             chip::link::ipc::serve(&board, image, &SnipRegistry::builtin(), Some(costs.table()))?;
             Ok(())
         }
@@ -187,7 +187,7 @@ struct RunArgs {
 }
 
 fn run_image(a: RunArgs) -> Result<()> {
-    let image = Image::load(&a.path)?;
+    let image = Image::load_for(&a.path, &SnipRegistry::builtin())?;
     let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
     if a.steps > MAX_STEPS {
         bail!("--steps {}: a run is at most {MAX_STEPS} steps", a.steps);

@@ -236,7 +236,7 @@ fn control_reply(
             let Some(path) = req.path() else {
                 return (ControlResponse::new(2, "the image path is not valid UTF-8"), false);
             };
-            let loaded = Image::load(path.as_ref())
+            let loaded = Image::load_for(path.as_ref(), registry)
                 .map_err(|e| e.to_string())
                 .and_then(|img| super::check_image(&img).map(|()| img).map_err(|e| format!("{path}: {e}")))
                 .and_then(|img| Chip::new(&img, registry).map_err(|e| format!("{path}: {e}")));

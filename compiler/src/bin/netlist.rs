@@ -55,7 +55,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    chip::cli::exit_code("netlist", run(Cli::parse()))
+    chip::cli::exit_code("netlist", run(chip::cli::parse("netlist")))
 }
 
 fn print_deviations(r: &Report) {
@@ -109,16 +109,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Report { file, json } => {
             let image = if is_image(&file)? {
-                let image = chip::Image::load(&file)?;
-                let registry = chip::SnipRegistry::builtin();
-                if let Some(s) = image.snips.iter().find(|s| registry.create(s).is_none()) {
-                    anyhow::bail!(
-                        "{}: SNIP '{s}' is not registered in this chipemu (known: {})",
-                        file.display(),
-                        registry.names().collect::<Vec<_>>().join(", ")
-                    );
-                }
-                image
+                chip::Image::load_for(&file, &chip::SnipRegistry::builtin())?
             } else {
                 let c = compile_file(&file)?;
                 print_deviations(&c.report);

@@ -191,7 +191,7 @@ enum Controller {
 }
 
 fn main() -> ExitCode {
-    chip::cli::exit_code("host", run(Cli::parse()))
+    chip::cli::exit_code("host", run(chip::cli::parse("host")))
 }
 
 fn run(cli: Cli) -> Result<()> {
