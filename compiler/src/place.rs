@@ -135,10 +135,18 @@ struct OpenCore {
 
 /// The compartments of tree instance `i` rooted at population `root`, children first.
 fn unit_of(children: &[Vec<usize>], root: usize, i: u32, out: &mut Vec<(usize, u32)>) {
-    for &c in &children[root] {
-        unit_of(children, c, i, out);
+    // Post-order without recursion (a tree may be as deep as it is long):
+    // each population is pushed after its children, in declaration order.
+    let mut stack = vec![(root, 0usize)];
+    while let Some((p, next)) = stack.pop() {
+        match children[p].get(next) {
+            Some(&c) => {
+                stack.push((p, next + 1));
+                stack.push((c, 0));
+            }
+            None => out.push((p, i)),
+        }
     }
-    out.push((root, i));
 }
 
 /// Places every compartment; `dynamics[p]` are population p's registers.
