@@ -154,7 +154,7 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
     let n = net.populations.len();
     let children = children(net);
     let profiles: Vec<CxProfile> = (0..n).map(|p| profile(net, &children, p, &dynamics[p])).collect();
-    let root: Vec<usize> = (0..n).map(|p| root_of(net, p)).collect();
+    let root = roots(net);
     // Breadth-first order of tree roots over the (undirected) connection graph.
     let mut adj = vec![BTreeSet::new(); n];
     for c in &net.connections {
@@ -299,11 +299,28 @@ enum Group {
     Free(PosVmLimit, NegVmLimit),
 }
 
-fn root_of(net: &Network, mut p: usize) -> usize {
-    while let Some(q) = net.populations[p].parent {
-        p = q;
+/// Each population's tree root, each walk stopping at the first population
+/// whose root is known (linear even for a chain as long as the netlist).
+fn roots(net: &Network) -> Vec<usize> {
+    let mut root: Vec<Option<usize>> = vec![None; net.populations.len()];
+    for start in 0..root.len() {
+        let mut path = Vec::new();
+        let mut p = start;
+        let r = loop {
+            if let Some(r) = root[p] {
+                break r;
+            }
+            path.push(p);
+            match net.populations[p].parent {
+                Some(q) => p = q,
+                None => break p,
+            }
+        };
+        for q in path {
+            root[q] = Some(r);
+        }
     }
-    p
+    root.into_iter().map(|r| r.expect("every population walked")).collect()
 }
 
 /// The group of the tree rooted at `root`: every member agrees on its pin and limits.
