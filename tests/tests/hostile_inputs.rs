@@ -87,15 +87,16 @@ fn deep_and_exponential_instances_are_bounded() {
         write(&d, &format!("l{i}.toml"), &t);
     }
     refused(&d, "netlist", &["check", "l0.toml"], "more than 65536 instances");
-    // Trees 10,000 and 200,000 compartments deep: one unit each, too big for a core.
-    for n in [10_000, 200_000] {
+    // Trees 10,000 and 200,000 compartments deep: one unit each, too big
+    // for a core (and the second for the board).
+    for (n, why) in [(10_000, "alone needs 10000 compartments; a core has 1024"), (200_000, "need at least 196 cores")] {
         let mut t = String::from(HEAD);
         for i in 0..n {
             let parent = if i < n - 1 { format!("parent = \"t{}\"\nspiking = false\n", i + 1) } else { String::new() };
             writeln!(t, "[[population]]\nname = \"t{i}\"\nthreshold = 1.0\n{parent}").unwrap();
         }
         write(&d, "deep.toml", &t);
-        refused(&d, "netlist", &["check", "deep.toml"], &format!("alone needs {n} compartments; a core has 1024"));
+        refused(&d, "netlist", &["check", "deep.toml"], why);
     }
 }
 
