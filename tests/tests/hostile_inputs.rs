@@ -178,7 +178,7 @@ fn crc32(bytes: &[u8]) -> u32 {
 fn extreme_numbers_on_the_command_line_and_in_files() {
     let dir = Scratch::new("hostile-numbers");
     let d = dir.path("");
-    refused(&d, "host", &["run", "--duration", "1e6"], "--duration must be a number of seconds in (0, 3600]");
+    refused(&d, "host", &["run", "--duration", "1e6"], "--duration must be a number of seconds in (0, 300]");
     refused(&d, "host", &["run", "--duration", "1e300"], "--duration");
     refused(&d, "host", &["run", "--duration", "nan"], "--duration");
     refused(&d, "host", &["run", "--targets", "inf,0,0,0,0,0"], "joint 1 angle inf");

@@ -269,8 +269,10 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// The longest run `host run` simulates, s (one hour).
-const MAX_DURATION_S: f64 = 3600.0;
+/// The longest run `host run` simulates, s: five minutes of 1 ms steps keep
+/// a run (trajectory, metrics with SPARC's padded spectrum, plots) within
+/// about half a gigabyte.
+const MAX_DURATION_S: f64 = 300.0;
 /// A run's length when --duration is not given: this long after the last target.
 const SETTLE_S: f64 = 3.0;
 
