@@ -197,44 +197,45 @@ mod tests {
         Shape { pre, post, delay: 3, units: Units::Physical }
     }
 
-    fn npz_bytes(arrays: &[(&str, Vec<i64>)], f: &[(&str, Vec<f64>)]) -> Vec<u8> {
+    /// Writes one 1-D array into an archive being built.
+    fn put<T: npyz::AutoSerialize + Copy, W: std::io::Write + std::io::Seek>(
+        w: &mut npyz::npz::NpzWriter<W>,
+        name: &str,
+        v: &[T],
+    ) {
+        let mut a = w
+            .array::<T>(name, Default::default())
+            .unwrap()
+            .default_dtype()
+            .shape(&[v.len() as u64])
+            .begin_nd()
+            .unwrap();
+        a.extend(v.iter().copied()).unwrap();
+        a.finish().unwrap();
+    }
+
+    fn npz_bytes(ints: &[(&str, Vec<i64>)], floats: &[(&str, Vec<f64>)]) -> Vec<u8> {
         let mut buf = Cursor::new(Vec::new());
         {
             let mut w = npyz::npz::NpzWriter::new(&mut buf);
-            for (name, v) in arrays {
-                let mut a = w
-                    .array::<i64>(name, Default::default())
-                    .unwrap()
-                    .default_dtype()
-                    .shape(&[v.len() as u64])
-                    .begin_nd()
-                    .unwrap();
-                a.extend(v.iter().copied()).unwrap();
-                a.finish().unwrap();
-            }
-            for (name, v) in f {
-                let mut a = w
-                    .array::<f64>(name, Default::default())
-                    .unwrap()
-                    .default_dtype()
-                    .shape(&[v.len() as u64])
-                    .begin_nd()
-                    .unwrap();
-                a.extend(v.iter().copied()).unwrap();
-                a.finish().unwrap();
-            }
+            ints.iter().for_each(|(name, v)| put(&mut w, name, v));
+            floats.iter().for_each(|(name, v)| put(&mut w, name, v));
         }
         buf.into_inner()
     }
 
+    /// A dense .npy of `shape` holding `values`.
+    fn npy(shape: [u64; 2], values: &[f64]) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        let mut w = npyz::WriteOptions::new().default_dtype().shape(&shape).writer(&mut bytes).begin_nd().unwrap();
+        w.extend(values.iter().copied()).unwrap();
+        w.finish().unwrap();
+        bytes
+    }
+
     #[test]
     fn dense_rows_are_targets_and_zeros_are_not_synapses() {
-        let mut bytes = Vec::new();
-        {
-            let mut w = npyz::WriteOptions::new().default_dtype().shape(&[2, 3]).writer(&mut bytes).begin_nd().unwrap();
-            w.extend([0.0f64, 0.5, 0.0, -1.0, 0.0, 0.0]).unwrap();
-            w.finish().unwrap();
-        }
+        let bytes = npy([2, 3], &[0.0, 0.5, 0.0, -1.0, 0.0, 0.0]);
         let s = dense(NpyFile::new(Cursor::new(bytes)).map_err(|e| e.to_string()), &shape(3, 2)).unwrap();
         assert_eq!(
             s,
@@ -261,12 +262,7 @@ mod tests {
         let bytes = npz_bytes(&[("pre", vec![0, 5]), ("post", vec![1, 0])], &[("weight", vec![0.25, -0.5])]);
         let e = npz(Cursor::new(bytes), &shape(3, 2)).unwrap_err();
         assert!(e.contains("synapse 1") && e.contains("pre index 5"), "{e}");
-        let mut bytes = Vec::new();
-        {
-            let mut w = npyz::WriteOptions::new().default_dtype().shape(&[3, 3]).writer(&mut bytes).begin_nd().unwrap();
-            w.extend([0.0f64; 9]).unwrap();
-            w.finish().unwrap();
-        }
+        let bytes = npy([3, 3], &[0.0; 9]);
         let e = dense(NpyFile::new(Cursor::new(bytes)).map_err(|e| e.to_string()), &shape(3, 2)).unwrap_err();
         assert!(e.contains("[3, 3]") && e.contains("(2, 3)"), "{e}");
         let mut junk = Vec::new();

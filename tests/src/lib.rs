@@ -142,3 +142,14 @@ pub fn watched(cmd: &mut Command, limit: Duration) -> Watched {
         std::process::Output { status, stdout: out.join().unwrap_or_default(), stderr: err.join().unwrap_or_default() };
     Watched { output, time, peak_kib }
 }
+
+/// `image`'s header over a new `payload`, with the payload's length and
+/// CRC-32: a crafted image the decoder cannot tell from a real one by its
+/// checksum.
+pub fn reseal(image: &[u8], payload: &[u8]) -> Vec<u8> {
+    let mut out = image[..12].to_vec();
+    out.extend((payload.len() as u64).to_le_bytes());
+    out.extend(crc32fast::hash(payload).to_le_bytes());
+    out.extend(payload);
+    out
+}

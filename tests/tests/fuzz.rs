@@ -102,27 +102,6 @@ fn image_corpus() -> Vec<Vec<u8>> {
     images
 }
 
-/// `bytes`' payload with a fresh header: length and checksum match, so the
-/// decoder and validator see every mutation.
-fn reseal(bytes: &[u8], payload: &[u8]) -> Vec<u8> {
-    let mut out = bytes[..12].to_vec();
-    out.extend((payload.len() as u64).to_le_bytes());
-    out.extend(crc32(payload).to_le_bytes());
-    out.extend(payload);
-    out
-}
-
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
-        }
-    }
-    !crc
-}
-
 proptest! {
     #![proptest_config(cases(256))]
 
@@ -144,7 +123,7 @@ proptest! {
             }
             i = (i + b as usize) % payload.len().max(1);
         }
-        if let Ok(img) = Image::from_bytes(&reseal(bytes, &payload)) {
+        if let Ok(img) = Image::from_bytes(&e2e::reseal(bytes, &payload)) {
             if let Ok(mut chip) = Chip::new(&img, &SnipRegistry::builtin()) {
                 let _ = chip.run(3);
             }

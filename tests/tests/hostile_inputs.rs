@@ -89,7 +89,8 @@ fn deep_and_exponential_instances_are_bounded() {
     refused(&d, "netlist", &["check", "l0.toml"], "more than 65536 instances");
     // Trees 10,000 and 200,000 compartments deep: one unit each, too big
     // for a core (and the second for the board).
-    for (n, why) in [(10_000, "alone needs 10000 compartments; a core has 1024"), (200_000, "need at least 196 cores")] {
+    for (n, why) in [(10_000, "alone needs 10000 compartments; a core has 1024"), (200_000, "need at least 196 cores")]
+    {
         let mut t = String::from(HEAD);
         for i in 0..n {
             let parent = if i < n - 1 { format!("parent = \"t{}\"\nspiking = false\n", i + 1) } else { String::new() };
@@ -131,13 +132,7 @@ fn crafted_images_are_refused_with_the_file_named() {
     let dir = Scratch::new("hostile-images");
     let d = dir.path("");
     let good = chip::networks::facilitation().to_bytes();
-    let craft = |name: &str, payload: &[u8]| {
-        let mut b = good[..12].to_vec();
-        b.extend((payload.len() as u64).to_le_bytes());
-        b.extend(crc32(payload).to_le_bytes());
-        b.extend(payload);
-        std::fs::write(d.join(name), b).unwrap();
-    };
+    let craft = |name: &str, payload: &[u8]| std::fs::write(d.join(name), e2e::reseal(&good, payload)).unwrap();
     let payload = &good[24..];
     // The name's length says a terabyte; a vector's length says 2^33 cores.
     let mut huge_name = vec![0xFD];
@@ -160,18 +155,6 @@ fn crafted_images_are_refused_with_the_file_named() {
     refused(&d, "netlist", &["report", "snip.img"], "snip.img: SNIP 'nosuch': is not registered");
     refused(&d, "chipemu", &["run", "snip.img", "--steps", "1"], "nosuch");
     refused(&d, "chipemu", &["run", "/dev/zero", "--steps", "1"], "/dev/zero: not a regular file");
-}
-
-/// CRC-32 (IEEE), as the image header carries it.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
-        }
-    }
-    !crc
 }
 
 #[test]

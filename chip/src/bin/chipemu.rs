@@ -187,11 +187,11 @@ struct RunArgs {
 }
 
 fn run_image(a: RunArgs) -> Result<()> {
-    let image = Image::load_for(&a.path, &SnipRegistry::builtin())?;
-    let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
     if a.steps > MAX_STEPS {
         bail!("--steps {}: a run is at most {MAX_STEPS} steps", a.steps);
     }
+    let image = Image::load_for(&a.path, &SnipRegistry::builtin())?;
+    let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
     if let Some(t) = a.threads {
         chip.set_threads(t);
     }
