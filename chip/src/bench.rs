@@ -29,6 +29,10 @@ pub struct BenchResult {
     pub spike_fraction: f64,
     /// Mean synaptic operations per step.
     pub syn_ops_per_step: f64,
+    /// Synaptic events (spike × synapse deliveries) per second.
+    pub syn_events_per_s: f64,
+    /// Wall time per compartment per step, ns.
+    pub ns_per_compartment_step: f64,
 }
 
 /// Runs `image` for at least `min_time` after a warm-up and reports the
@@ -69,5 +73,7 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option
         steps,
         spike_fraction: spikes as f64 / (steps * n_cx as u64) as f64,
         syn_ops_per_step: syn_ops as f64 / steps as f64,
+        syn_events_per_s: syn_ops as f64 / secs,
+        ns_per_compartment_step: secs * 1e9 / (steps * n_cx as u64) as f64,
     }
 }

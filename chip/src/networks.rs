@@ -166,6 +166,59 @@ pub fn chip_network(cores: u8, seed: u64) -> Image {
     image
 }
 
+/// Compartments per core of [`random`] when it spans more than one core:
+/// few enough that every core's input axons (one per source compartment
+/// that reaches it) fit.
+pub const RANDOM_PER_CORE: usize = 256;
+/// Synapses each compartment of [`random`] makes.
+pub const RANDOM_FAN_OUT: usize = 10;
+
+/// `n` compartments (the `random:N` benchmark), each with [`RANDOM_FAN_OUT`]
+/// synapses onto pseudo-random compartments, even weight mantissas in
+/// −8…8 (exponent 0), decayU 1023, decayV 256, vthMant 100 and biasMant
+/// uniform in 255…295 with biasExp 1: about 5 % spike per step. Up to one
+/// core's 1,024 it is one core; wider, [`RANDOM_PER_CORE`] per core, over as
+/// many chips as that takes. The same `seed` gives the same network.
+pub fn random(n: usize, seed: u64) -> Image {
+    assert!(n >= 1, "a network has compartments");
+    let per_core = if n <= crate::spec::MAX_COMPARTMENTS { n } else { RANDOM_PER_CORE };
+    let cores = n.div_ceil(per_core);
+    let chips = cores.div_ceil(CORES_PER_CHIP);
+    let addr = |c: usize| CoreAddr::new((c / CORES_PER_CHIP) as u16, (c % CORES_PER_CHIP) as u8);
+    let mut rng = SplitMix(seed);
+    let mut image = Image::new(format!("random:{n}"), chips as u16);
+    let lif = CxProfile::lif(reg(Decay::new(1023)), reg(Decay::new(256)), reg(RefractDelay::new(1)));
+    let vth = reg(VthMant::new(100));
+    for c in 0..cores {
+        let mut core = CoreImage::new(addr(c));
+        core.format(format(SignMode::Mixed));
+        for _ in 0..per_core.min(n - c * per_core) {
+            core.add_cx(lif, vth, reg(BiasMant::new(255 + rng.below(41) as i16)), reg(BiasExp::new(1)));
+        }
+        image.cores.push(core);
+    }
+    // Each compartment's synapses, grouped by target core: one input axon
+    // there, one output axon here.
+    for src in 0..n {
+        let mut by_core: std::collections::BTreeMap<usize, Vec<Synapse>> = std::collections::BTreeMap::new();
+        for _ in 0..RANDOM_FAN_OUT {
+            let dst = rng.below(n as u64) as usize;
+            by_core.entry(dst / per_core).or_default().push(Synapse {
+                target: (dst % per_core) as u16,
+                weight_mant: (rng.below(9) as i16 - 4) * 2,
+                delay: reg(Delay::new(0)),
+                format: 0,
+            });
+        }
+        for (c, mut synapses) in by_core {
+            synapses.sort_by_key(|s| s.target);
+            let axon = image.cores[c].add_input_axon(synapses);
+            image.cores[src / per_core].connect((src % per_core) as u16, AxonAddr { core: addr(c), axon });
+        }
+    }
+    image
+}
+
 /// The paper's facilitation module on its own: a spike source at one spike
 /// every 4 steps drives a non-spiking leaf, whose voltage the spiking root
 /// integrates, so the root's rate rises gradually (paper Fig. 2B).
@@ -204,6 +257,28 @@ pub fn facilitation() -> Image {
 mod tests {
     use super::*;
     use crate::{Chip, SnipRegistry};
+
+    #[test]
+    fn random_networks_fit_and_are_seeded() {
+        for n in [1, 1000, 1025, 40_000] {
+            let img = random(n, 7);
+            img.validate().unwrap();
+            let cx: usize = img.cores.iter().map(|c| c.compartments.len()).sum();
+            let syn: usize = img.cores.iter().map(|c| c.usage().synapses).sum();
+            assert_eq!((cx, syn), (n, n * RANDOM_FAN_OUT), "random:{n}");
+        }
+        assert_eq!(random(40_000, 7), random(40_000, 7));
+        assert_eq!(random(40_000, 7).chips, 2, "157 cores of 256 span two chips");
+        let mut chip = Chip::new(&random(1000, 7), &SnipRegistry::builtin()).unwrap();
+        chip.run(300).unwrap();
+        let mut spikes = 0;
+        for _ in 0..100 {
+            chip.step().unwrap();
+            spikes += chip.core_counts().map(|(_, c)| c.spikes as usize).sum::<usize>();
+        }
+        let rate = spikes as f64 / (100.0 * 1000.0);
+        assert!((0.02..0.10).contains(&rate), "about 5 % spike per step, got {rate}");
+    }
 
     #[test]
     fn jaco60_has_the_papers_resource_counts() {

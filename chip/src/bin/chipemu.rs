@@ -91,10 +91,11 @@ enum Command {
         /// Seconds to time each workload.
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
-        /// Only this workload.
-        #[arg(long, value_enum)]
+        /// Only this workload: jaco60, chip128 or random:N (N compartments,
+        /// 10 random synapses each, about 5 % spiking).
+        #[arg(long, value_parser = parse_workload)]
         workload: Option<Workload>,
-        /// Threads for the chip128 workload (default: all cores).
+        /// Threads for the chip128 and random workloads (default: all cores).
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..=MAX_THREADS))]
         threads: Option<u16>,
         /// Also time each workload with the cost model on.
@@ -130,12 +131,31 @@ enum ExampleName {
     Chip128,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 enum Workload {
     /// The 60-compartment Jaco-shaped controller, one thread.
     Jaco60,
     /// The full 128-core chip, all threads.
     Chip128,
+    /// `random:N`, all threads.
+    Random(usize),
+}
+
+/// The seed of every `random:N` network (the same network every run).
+const RANDOM_SEED: u64 = 1;
+/// The largest `random:N`.
+const MAX_RANDOM_N: usize = 1 << 22;
+
+fn parse_workload(s: &str) -> Result<Workload, String> {
+    match s {
+        "jaco60" => Ok(Workload::Jaco60),
+        "chip128" => Ok(Workload::Chip128),
+        _ => match s.strip_prefix("random:").map(str::parse::<usize>) {
+            Some(Ok(n)) if (1..=MAX_RANDOM_N).contains(&n) => Ok(Workload::Random(n)),
+            Some(_) => Err(format!("random:N takes N from 1 to {MAX_RANDOM_N}")),
+            None => Err("one of jaco60, chip128, random:N".into()),
+        },
+    }
 }
 
 /// Most steps one `chipemu run` takes (a day of 1 ms steps is 86.4 M).
@@ -332,6 +352,9 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
         if only.is_none_or(|w| w == Workload::Chip128) {
             results.push(measure(&networks::chip128(), all_threads, time, cost));
         }
+        if let Some(Workload::Random(n)) = only {
+            results.push(measure(&networks::random(n, RANDOM_SEED), all_threads, time, cost));
+        }
     }
     let mut out = io::stdout().lock();
     if json {
@@ -341,18 +364,28 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
     } else {
         writeln!(
             out,
-            "{:<17} {:>12} {:>8} {:>14} {:>18} {:>8} {:>10}",
-            "workload", "compartments", "threads", "steps/s", "cx updates/s", "spiking", "syn ops"
+            "{:<17} {:>12} {:>8} {:>12} {:>16} {:>16} {:>10} {:>8} {:>10}",
+            "workload",
+            "compartments",
+            "threads",
+            "steps/s",
+            "cx updates/s",
+            "syn events/s",
+            "ns/cx/step",
+            "spiking",
+            "syn ops"
         )?;
         for r in &results {
             writeln!(
                 out,
-                "{:<17} {:>12} {:>8} {:>14.0} {:>18.0} {:>7.2}% {:>10.0}",
+                "{:<17} {:>12} {:>8} {:>12.0} {:>16.0} {:>16.0} {:>10.2} {:>7.2}% {:>10.0}",
                 r.workload,
                 r.compartments,
                 r.threads,
                 r.steps_per_s,
                 r.compartment_updates_per_s,
+                r.syn_events_per_s,
+                r.ns_per_compartment_step,
                 r.spike_fraction * 100.0,
                 r.syn_ops_per_step
             )?;
