@@ -119,3 +119,19 @@ fn bench_json_has_the_documented_fields() {
         assert!(r[field].as_f64().is_some_and(|x| x > 0.0), "{field} in {r}");
     }
 }
+
+#[test]
+fn bench_times_a_random_network_of_any_size() {
+    let o = Command::new(bin("chipemu"))
+        .args(["bench", "--workload", "random:2000", "--seconds", "0.2", "--json", "--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["workload"], "random:2000");
+    assert_eq!(r["compartments"], 2000);
+    assert_eq!(r["threads"], 2);
+    assert!(r["syn_events_per_s"].as_f64().unwrap() > 0.0 && r["ns_per_compartment_step"].as_f64().unwrap() > 0.0);
+    let spiking = r["spike_fraction"].as_f64().unwrap();
+    assert!((0.02..0.1).contains(&spiking), "about 5 % spiking: {spiking}");
+}
