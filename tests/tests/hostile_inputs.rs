@@ -11,7 +11,9 @@ use std::time::Duration;
 
 use e2e::{bin, watched, Scratch};
 
-const TIME: Duration = Duration::from_secs(5);
+/// Every case ends within 5 s in a release build (debug builds, as
+/// `cargo test` makes them, are given 60 s).
+const TIME: Duration = Duration::from_secs(if cfg!(debug_assertions) { 60 } else { 5 });
 const MEMORY_KIB: u64 = 1 << 20;
 
 /// Runs `prog args` in `dir` and checks it is refused with `expect` in its one line.
