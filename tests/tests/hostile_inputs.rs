@@ -167,8 +167,14 @@ fn extreme_numbers_on_the_command_line_and_in_files() {
     refused(&d, "host", &["run", "--duration", "1e300"], "--duration");
     refused(&d, "host", &["run", "--duration", "nan"], "--duration");
     refused(&d, "host", &["run", "--targets", "inf,0,0,0,0,0"], "joint 1 angle inf");
+    for controller in ["snn-chip", "snn-cpu", "pid", "pid-joint"] {
+        let args = ["run", "--controller", controller, "--targets", "nan,0,0,0,0,0"];
+        refused(&d, "host", &args, "joint 1 angle NaN");
+    }
     refused(&d, "host", &["run", "--random", "1000000000"], "--random 1000000000");
+    refused(&d, "host", &["run", "--random", "1e9"], "invalid value '1e9' for '--random");
     refused(&d, "host", &["bench", "--round-trips", "1000000000000"], "--round-trips");
+    refused(&d, "host", &["bench", "--round-trips", "1e12"], "invalid value '1e12'");
     refused(&d, "chipemu", &["bench", "--seconds", "1e20"], "--seconds");
     write(&d, "nan.csv", "nan,inf\n");
     refused(&d, "host", &["plant", "--arm", "reacher", "--torques", "nan.csv", "--out", "o.csv"], "nan.csv:1: 'nan'");
@@ -192,6 +198,9 @@ fn extreme_numbers_on_the_command_line_and_in_files() {
         &["experiment", "paper", "--controllers", "inf.toml", "--out", "p"],
         "inf.toml: jaco.snn.cpu.w_motor is not a finite number",
     );
+    write(&d, "huge.toml", &shipped.replacen("w_motor = ", "w_motor = 1e300 #", 1));
+    let tune = ["experiment", "tune", "--arm", "jaco", "--controllers", "huge.toml"];
+    refused(&d, "host", &tune, "huge.toml: jaco.snn.cpu.w_motor = 1e+300 is outside");
     write(&d, "targets.csv", "0,nan,0\n");
     refused(&d, "host", &["run", "--arm", "reacher", "--targets-file", "targets.csv"], "targets.csv:1: 'nan'");
 }
