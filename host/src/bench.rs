@@ -27,9 +27,9 @@ pub struct BenchLine {
     pub n: u64,
 }
 
-/// The `chipemu serve` this process started, where a termination signal
-/// can find it: Ctrl-C or SIGTERM stops the server too.
-static SERVER: Mutex<Option<Child>> = Mutex::new(None);
+/// The `chipemu serve` processes this process started, where a termination
+/// signal can find them: Ctrl-C or SIGTERM stops them too.
+static SERVERS: Mutex<Vec<Child>> = Mutex::new(Vec::new());
 
 /// Stops the server when dropped (the normal way out).
 struct ServerGuard;
@@ -41,13 +41,19 @@ impl Drop for ServerGuard {
 }
 
 fn stop_server() {
-    if let Some(mut child) = SERVER.lock().unwrap_or_else(|e| e.into_inner()).take() {
+    for mut child in SERVERS.lock().unwrap_or_else(|e| e.into_inner()).drain(..) {
         let _ = child.kill();
         let _ = child.wait();
     }
 }
 
-fn start_server(chipemu: &Path, board: &str) -> Result<ServerGuard, HostError> {
+/// Starts `chipemu serve --board BOARD [extra…]`; `ready` says when it serves.
+fn start_server(
+    chipemu: &Path,
+    board: &str,
+    extra: &[&str],
+    ready: &dyn Fn() -> bool,
+) -> Result<ServerGuard, HostError> {
     static HANDLER: Once = Once::new();
     HANDLER.call_once(|| {
         // Exit as a signal would (128 + SIGINT), after stopping the server.
@@ -58,19 +64,27 @@ fn start_server(chipemu: &Path, board: &str) -> Result<ServerGuard, HostError> {
     });
     let child = Command::new(chipemu)
         .args(["serve", "--board", board])
+        .args(extra)
         .stderr(Stdio::null())
         .spawn()
         .map_err(|source| HostError::Io { path: chipemu.display().to_string(), err: source })?;
-    *SERVER.lock().unwrap_or_else(|e| e.into_inner()) = Some(child);
+    SERVERS.lock().unwrap_or_else(|e| e.into_inner()).push(child);
     let server = ServerGuard;
     let start = Instant::now();
-    while IpcLink::connect(board).is_err() {
+    while !ready() {
         if start.elapsed() > Duration::from_secs(10) {
             return Err(HostError::Ports(format!("{} did not start serving '{board}'", chipemu.display())));
         }
         std::thread::sleep(Duration::from_millis(10));
     }
     Ok(server)
+}
+
+/// (median, 99th percentile, count) of `times`.
+fn percentiles(mut times: Vec<f64>) -> (f64, f64, u64) {
+    times.sort_by(f64::total_cmp);
+    let pick = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+    (pick(0.5), pick(0.99), times.len() as u64)
 }
 
 /// Runs the benchmark with the `chipemu` binary at `chipemu`, writing the
@@ -82,7 +96,7 @@ pub fn bench(
     loop_seconds: f64,
 ) -> Result<Vec<BenchLine>, HostError> {
     let board = format!("bench-{}", std::process::id());
-    let _server = start_server(chipemu, &board)?;
+    let _server = start_server(chipemu, &board, &[], &|| IpcLink::connect(&board).is_ok())?;
     std::fs::create_dir_all(scratch)
         .map_err(|source| HostError::Io { path: scratch.display().to_string(), err: source })?;
     let (controller, mut link) = ipc_jaco(&board, &scratch.join("bench.img"))?;
@@ -102,14 +116,27 @@ pub fn bench(
             times.push(t.elapsed().as_secs_f64() * 1e6);
         }
     }
-    times.sort_by(f64::total_cmp);
-    let pick = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
-    let mut out = vec![BenchLine {
-        measure: "link_round_trip_us".into(),
-        median: pick(0.5),
-        p99: Some(pick(0.99)),
-        n: times.len() as u64,
-    }];
+    let link_rt = percentiles(times);
+    // The floor: a bare iceoryx2 ping-pong of the same frames against an
+    // echo process, no chip and no checks behind it.
+    let echo_board = format!("{board}-echo");
+    let frame = BiasFrame::new(0, 1, &entries);
+    let total = (round_trips + round_trips / 10) as u64;
+    let _echo = start_server(chipemu, &echo_board, &["--echo", &(total + 1).to_string()], &|| {
+        chip::link::ipc::ping(&echo_board, &frame, 1).is_ok()
+    })?;
+    let mut pings = chip::link::ipc::ping(&echo_board, &frame, total as usize)?;
+    let ping_rt = percentiles(pings.split_off(round_trips / 10));
+    let mut out = vec![
+        BenchLine { measure: "link_round_trip_us".into(), median: link_rt.0, p99: Some(link_rt.1), n: link_rt.2 },
+        BenchLine { measure: "iceoryx2_ping_pong_us".into(), median: ping_rt.0, p99: Some(ping_rt.1), n: ping_rt.2 },
+        BenchLine {
+            measure: "link_over_ping_pong".into(),
+            median: link_rt.0 / ping_rt.0,
+            p99: Some(link_rt.1 / ping_rt.1),
+            n: link_rt.2,
+        },
+    ];
     let (start, mut target) = (plant::arms::JACO_START, plant::arms::JACO_START);
     target[0] += 0.5;
     let t = Instant::now();

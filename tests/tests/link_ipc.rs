@@ -158,3 +158,23 @@ fn host_bench_stops_its_server_when_terminated() {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[test]
+fn host_bench_prints_the_link_beside_a_bare_ping_pong() {
+    let o = Command::new(bin("host"))
+        .args(["bench", "--json", "--round-trips", "200", "--seconds", "0.2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let get = |m: &str| lines.iter().find(|l| l["measure"] == m).unwrap_or_else(|| panic!("no {m}")).clone();
+    let (link, ping, ratio) = (get("link_round_trip_us"), get("iceoryx2_ping_pong_us"), get("link_over_ping_pong"));
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    assert!(f(&ping, "median") > 0.0 && f(&link, "median") > 0.0);
+    assert!(
+        (f(&ratio, "median") - f(&link, "median") / f(&ping, "median")).abs() < 1e-9,
+        "the ratio is of the medians"
+    );
+    assert!((f(&ratio, "p99") - f(&link, "p99") / f(&ping, "p99")).abs() < 1e-9);
+}

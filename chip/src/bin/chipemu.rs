@@ -73,6 +73,10 @@ enum Command {
         /// The timing model whose latency and energy the spike frames carry.
         #[arg(long, value_enum, default_value_t = Costs::Davies2018)]
         costs: Costs,
+        /// No chip: answer this many bias frames at once with empty spike
+        /// frames, then exit (the link's floor, timed by `host bench`).
+        #[arg(long, value_name = "FRAMES", conflicts_with = "image")]
+        echo: Option<u64>,
     },
     /// Write one of the shipped example networks as an image file.
     Example {
@@ -174,7 +178,11 @@ fn run(cli: Cli) -> Result<()> {
             let threads = threads.map(usize::from);
             run_image(RunArgs { path: image, steps, probes, out, format, inputs, threads, timing })
         }
-        Command::Serve { board, image, costs } => {
+        Command::Serve { board, echo: Some(frames), .. } => {
+            chip::link::ipc::echo(&board, frames)?;
+            Ok(())
+        }
+        Command::Serve { board, image, costs, echo: None } => {
             let image = image.map(|p| Image::load_for(&p, &SnipRegistry::builtin())).transpose()?;
             chip::link::ipc::serve(&board, image, &SnipRegistry::builtin(), Some(costs.table()))?;
             Ok(())

@@ -68,26 +68,9 @@ pub fn serve(
     costs: Option<&'static CostTable>,
 ) -> Result<ServeStats, LinkError> {
     quiet_logs();
-    let [write, read, control] = service_names(board)?;
+    let [_, _, control] = service_names(board)?;
     let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
-    // One host at a time: one publisher of bias frames, one subscriber of
-    // spike frames (a second host is refused when it connects).
-    let write_service = node
-        .service_builder(&write)
-        .publish_subscribe::<BiasFrame>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .subscriber_max_buffer_size(BUFFER)
-        .open_or_create()
-        .map_err(iox("the write service"))?;
-    let read_service = node
-        .service_builder(&read)
-        .publish_subscribe::<SpikeFrame>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .subscriber_max_buffer_size(BUFFER)
-        .open_or_create()
-        .map_err(iox("the read service"))?;
+    let (write_service, read_service) = frame_services(&node, board)?;
     // One server per board: the control service holds one server port.
     // A server that was killed leaves its port behind; free such ports first.
     clean_dead_nodes();
@@ -187,6 +170,90 @@ pub fn serve(
             return Ok(stats);
         }
     }
+}
+
+type FrameService<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// `board`'s write and read services, opened or created. One host at a
+/// time: one publisher of bias frames, one subscriber of spike frames (a
+/// second host is refused when it connects).
+fn frame_services(
+    node: &Node<ipc::Service>,
+    board: &str,
+) -> Result<(FrameService<BiasFrame>, FrameService<SpikeFrame>), LinkError> {
+    let [write, read, _] = service_names(board)?;
+    let write_service = node
+        .service_builder(&write)
+        .publish_subscribe::<BiasFrame>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(BUFFER)
+        .open_or_create()
+        .map_err(iox("the write service"))?;
+    let read_service = node
+        .service_builder(&read)
+        .publish_subscribe::<SpikeFrame>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(BUFFER)
+        .open_or_create()
+        .map_err(iox("the read service"))?;
+    Ok((write_service, read_service))
+}
+
+/// The link's floor: answers every bias frame on `board` at once with an
+/// empty spike frame, no chip and no checks behind it, until `frames`
+/// frames have been answered or the process is signalled. `host bench`
+/// times a bare ping-pong against it.
+pub fn echo(board: &str, frames: u64) -> Result<(), LinkError> {
+    quiet_logs();
+    let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+    let (write_service, read_service) = frame_services(&node, board)?;
+    let frames_in = write_service.subscriber_builder().create().map_err(iox("the write subscriber"))?;
+    let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
+    let mut answered = 0;
+    let mut last = Instant::now();
+    while answered < frames {
+        while let Some(sample) = frames_in.receive().map_err(iox("receiving a frame"))? {
+            frames_out.send_copy(SpikeFrame::reply(sample.seq)).map_err(iox("sending a spike frame"))?;
+            answered += 1;
+            last = Instant::now();
+        }
+        if last.elapsed() > HOT_POLL && node.wait(IDLE_SLEEP).is_err() {
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+/// The host end of [`echo`]: sends `frame` `n` times and returns each round
+/// trip in µs.
+pub fn ping(board: &str, frame: &BiasFrame, n: usize) -> Result<Vec<f64>, LinkError> {
+    quiet_logs();
+    let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+    let (write_service, read_service) = frame_services(&node, board)?;
+    let out = write_service.publisher_builder().create().map_err(iox("the write publisher"))?;
+    let inp = read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?;
+    let mut times = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut f = *frame;
+        f.seq = i as u32;
+        let t = Instant::now();
+        out.send_copy(f).map_err(iox("sending a bias frame"))?;
+        loop {
+            if let Some(reply) = inp.receive().map_err(iox("receiving a spike frame"))? {
+                if reply.seq == f.seq {
+                    break;
+                }
+            }
+            if t.elapsed() > REPLY_TIMEOUT {
+                return Err(gone(board));
+            }
+            std::hint::spin_loop();
+        }
+        times.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    Ok(times)
 }
 
 /// Removes the stale ports of nodes whose process died; returns how many.

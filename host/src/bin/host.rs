@@ -470,7 +470,8 @@ fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
         if json {
             println!("{}", serde_json::to_string(l)?);
         } else if let Some(p99) = l.p99 {
-            println!("{:<40} median {:>8.2} µs   p99 {:>8.2} µs   ({} round trips)", l.measure, l.median, p99, l.n);
+            let u = if l.measure.ends_with("_us") { " µs" } else { "× " };
+            println!("{:<40} median {:>8.2}{u}   p99 {:>8.2}{u}   ({} round trips)", l.measure, l.median, p99, l.n);
         } else {
             println!("{:<40} {:>8.1}× real time   ({} s simulated)", l.measure, l.median, l.n);
         }
