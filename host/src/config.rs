@@ -81,15 +81,6 @@ impl Controllers {
         }
         Ok(())
     }
-
-    /// The tuning of the arm a shipped netlist controls (`jaco`, `reacher`;
-    /// `one_joint` is a Jaco joint).
-    pub fn for_netlist(&self, name: &str) -> &ArmTuning {
-        match name {
-            "reacher" => &self.reacher,
-            _ => &self.jaco,
-        }
-    }
 }
 
 /// The shipped parameters (`host/controllers.toml`), parsed once.
