@@ -649,15 +649,17 @@ impl Image {
                 format!("{} chips; a board has 1 to {}", self.chips, spec::MAX_CHIPS),
             ));
         }
-        let mut seen = std::collections::HashSet::new();
-        for core in &self.cores {
+        // Core address → index, built once: the checks below look a core up
+        // for every axon and symbol.
+        let mut index = std::collections::HashMap::with_capacity(self.cores.len());
+        for (k, core) in self.cores.iter().enumerate() {
             if core.addr.chip >= self.chips || core.addr.core as usize >= spec::CORES_PER_CHIP {
                 return Err(ImageError::invalid(
                     core.addr,
                     format!("is not on a board of {} chips × {} cores", self.chips, spec::CORES_PER_CHIP),
                 ));
             }
-            if !seen.insert(core.addr) {
+            if index.insert(core.addr, k).is_some() {
                 return Err(ImageError::invalid(core.addr, "is configured twice"));
             }
             core.check_limits()?;
@@ -665,12 +667,13 @@ impl Image {
         }
         for core in &self.cores {
             for (i, out) in core.output_axons.iter().enumerate() {
-                self.check_axon(out.target)
+                self.check_axon_at(index.get(&out.target.core).copied(), out.target)
                     .map_err(|r| ImageError::invalid(format!("{} output axon {i}", core.addr), r))?;
             }
         }
         for (i, s) in self.stimuli.iter().enumerate() {
-            self.check_axon(s.axon).map_err(|r| ImageError::invalid(format!("stimulus {i}"), r))?;
+            self.check_axon_at(index.get(&s.axon.core).copied(), s.axon)
+                .map_err(|r| ImageError::invalid(format!("stimulus {i}"), r))?;
             if s.time == 0 {
                 return Err(ImageError::invalid(format!("stimulus {i}"), "steps count from 1"));
             }
@@ -679,7 +682,8 @@ impl Image {
             [("symbol", &self.symbols), ("bias port", &self.bias_ports), ("spike probe", &self.spike_probes)]
         {
             for sym in list {
-                self.check_cx(sym.cx).map_err(|r| ImageError::invalid(format!("{kind} '{}'", sym.name), r))?;
+                self.check_cx_at(index.get(&sym.cx.core).copied(), sym.cx)
+                    .map_err(|r| ImageError::invalid(format!("{kind} '{}'", sym.name), r))?;
             }
         }
         let mut names = std::collections::HashSet::new();
@@ -697,8 +701,9 @@ impl Image {
         Ok(())
     }
 
-    fn check_axon(&self, a: AxonAddr) -> Result<(), String> {
-        let core = self.core_index(a.core).ok_or_else(|| format!("{} is not configured", a.core))?;
+    /// Checks axon `a` on the core at `core` (its index, if configured).
+    fn check_axon_at(&self, core: Option<usize>, a: AxonAddr) -> Result<(), String> {
+        let core = core.ok_or_else(|| format!("{} is not configured", a.core))?;
         let n = self.cores[core].input_axons.len();
         if a.axon as usize >= n {
             return Err(format!("{a} does not exist ({n} input axons on the core)"));
@@ -708,7 +713,12 @@ impl Image {
 
     /// Checks that `cx` names a configured compartment.
     pub fn check_cx(&self, cx: CxAddr) -> Result<(), String> {
-        let core = self.core_index(cx.core).ok_or_else(|| format!("{} is not configured", cx.core))?;
+        self.check_cx_at(self.core_index(cx.core), cx)
+    }
+
+    /// Checks compartment `cx` on the core at `core` (its index, if configured).
+    fn check_cx_at(&self, core: Option<usize>, cx: CxAddr) -> Result<(), String> {
+        let core = core.ok_or_else(|| format!("{} is not configured", cx.core))?;
         let n = self.cores[core].compartments.len();
         if cx.cx as usize >= n {
             return Err(format!("{cx} does not exist ({n} compartments on the core)"));

@@ -454,9 +454,10 @@ pub const MAX_WEIGHTS_BYTES: u64 = 256 << 20;
 pub const MAX_INSTANCE_DEPTH: usize = 32;
 /// Most instances one network expands.
 pub const MAX_INSTANCES: usize = 1 << 16;
-/// Most compartments a network may declare: 64 full chips (8,388,608),
-/// which keeps a compile within about a gigabyte of memory.
-pub const MAX_COMPARTMENTS: u64 = 1 << 23;
+/// Most compartments a network may declare: 32 full chips (4,194,304, a
+/// Nahuku board), which keeps a compile under a gigabyte of memory (about
+/// 180 bytes per compartment while it compiles).
+pub const MAX_COMPARTMENTS: u64 = 1 << 22;
 /// Most synapses a network may declare: about what one chip's synapse
 /// memory holds at 8-bit sparse weights, which keeps a compile under a
 /// gigabyte of memory.
