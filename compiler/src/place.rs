@@ -193,7 +193,6 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
     let pinned: BTreeSet<usize> = net.populations.iter().filter_map(|p| p.core).collect();
     // Open cores: one per pinned core, and one per set of voltage limits.
     let mut open: BTreeMap<Group, OpenCore> = BTreeMap::new();
-    let mut closed: Vec<OpenCore> = Vec::new();
     let mut next_free = 0usize;
     let mut assigned: BTreeMap<usize, Vec<(usize, u32)>> = BTreeMap::new();
     for &r in &order {
@@ -252,20 +251,12 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
                     }
                     Some(_) => {
                         // Close this core; the loop opens the next one for the unit.
-                        let full = open.remove(&group).expect("just used");
-                        closed.push(OpenCore {
-                            fill: rebuild(&assigned[&full.core], &profiles, dynamics, &incoming),
-                            ..full
-                        });
+                        open.remove(&group);
                     }
                 }
             };
             assigned.get_mut(&core).expect("opened").extend(unit);
         }
-    }
-    let mut fills: BTreeMap<usize, (CoreFill, (PosVmLimit, NegVmLimit))> = BTreeMap::new();
-    for oc in closed.into_iter().chain(open.into_values()) {
-        fills.insert(oc.core, (oc.fill, oc.limits));
     }
     let used = assigned.values().filter(|l| !l.is_empty()).count();
     if assigned.keys().next_back().is_some_and(|&c| c >= board) {
@@ -283,10 +274,17 @@ pub fn place(net: &Network, dynamics: &[ChipDynamics], edges: &[Edge]) -> Result
         for (k, &(p, i)) in list.iter().enumerate() {
             slots[p][i as usize] = Slot { core, cx: k as u16 };
         }
-        let (fill, (pos, neg)) = &fills[&core];
+        // A core's compartments share its populations' limits (the groups
+        // saw to that); its delay slots follow its longest incoming delay.
+        let first = &net.populations[list[0].0];
+        let max_delay = list.iter().filter_map(|u| incoming.get(u)).flatten().map(|e| e.delay).max().unwrap_or(0);
         cores.insert(
             core,
-            CoreShared { pos_vm_limit: *pos, neg_vm_limit: *neg, delay_slots: delay_slots(fill.max_delay) },
+            CoreShared {
+                pos_vm_limit: first.pos_vm_limit,
+                neg_vm_limit: first.neg_vm_limit,
+                delay_slots: delay_slots(max_delay),
+            },
         );
     }
     Ok(Layout { slots, cores })
@@ -347,18 +345,6 @@ fn unit_group(
         stack.extend(&children[p]);
     }
     Ok((r.core.map_or(Group::Free(limits.0, limits.1), Group::Pinned), limits))
-}
-
-/// The fill of a closed core, recounted from its compartments.
-fn rebuild(
-    list: &[(usize, u32)],
-    profiles: &[CxProfile],
-    dynamics: &[ChipDynamics],
-    incoming: &HashMap<(usize, u32), Vec<&Edge>>,
-) -> CoreFill {
-    let mut fill = CoreFill::default();
-    add_unit(&mut fill, list, profiles, dynamics, incoming);
-    fill
 }
 
 fn too_big(net: &Network, cores: usize, board: usize, bound: &str) -> NetlistError {
