@@ -802,18 +802,8 @@ impl Image {
     /// [`MAX_IMAGE_BYTES`]. Every error names the file.
     pub fn load(path: &Path) -> Result<Self, ImageError> {
         let name = path.display().to_string();
-        let io = |err| ImageError::Io { path: name.clone(), err };
-        let meta = std::fs::metadata(path).map_err(io)?;
-        if !meta.is_file() {
-            return Err(io(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file")));
-        }
-        if meta.len() > MAX_IMAGE_BYTES {
-            return Err(io(std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                format!("{} bytes; an image file is at most {MAX_IMAGE_BYTES}", meta.len()),
-            )));
-        }
-        let bytes = std::fs::read(path).map_err(io)?;
+        let bytes = crate::files::read_bounded(path, MAX_IMAGE_BYTES, "an image file")
+            .map_err(|err| ImageError::Io { path: name.clone(), err })?;
         Self::from_bytes(&bytes).map_err(|e| match e {
             ImageError::BadMagic { .. } if looks_like_toml(&bytes) => ImageError::Netlist { path: name.clone() },
             e => ImageError::File { path: name.clone(), error: Box::new(e) },

@@ -70,11 +70,8 @@ impl Inputs {
     /// Errors name the file and line, and the rule.
     pub fn load(path: &Path, image: &Image, steps: u32) -> Result<Self, String> {
         let name = path.display();
-        let meta = std::fs::metadata(path).map_err(|e| format!("{name}: {e}"))?;
-        if !meta.is_file() || meta.len() > MAX_INPUT_BYTES {
-            return Err(format!("{name}: not a regular file of at most {MAX_INPUT_BYTES} bytes"));
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: {e}"))?;
+        let text = crate::files::read_text_bounded(path, MAX_INPUT_BYTES, "an input schedule")
+            .map_err(|e| format!("{name}: {e}"))?;
         let json = matches!(path.extension().and_then(|e| e.to_str()), Some("jsonl" | "json"));
         Self::parse(&text, json, image, steps).map_err(|e| format!("{name}:{e}"))
     }

@@ -31,6 +31,7 @@ pub mod bench;
 pub mod cli;
 pub mod core;
 pub mod emulator;
+pub mod files;
 pub mod image;
 pub mod inputs;
 pub mod link;

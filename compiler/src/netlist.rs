@@ -428,22 +428,12 @@ pub type ReadFile<'a> = &'a dyn Fn(&Path) -> std::io::Result<Vec<u8>>;
 /// larger than its kind's limit: [`MAX_NETLIST_BYTES`] for netlists (`.toml`),
 /// [`MAX_WEIGHTS_BYTES`] for weight files.
 pub fn read_disk(path: &Path) -> std::io::Result<Vec<u8>> {
-    let meta = std::fs::metadata(path)?;
-    if !meta.is_file() {
-        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file"));
-    }
     let (limit, kind) = if path.extension().is_some_and(|e| e == "toml") {
         (MAX_NETLIST_BYTES, "a netlist file; large connectivity belongs in a weights file (.npy/.npz)")
     } else {
         (MAX_WEIGHTS_BYTES, "a weights file")
     };
-    if meta.len() > limit {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!("{} bytes, over the {limit} bytes of {kind}", meta.len()),
-        ));
-    }
-    std::fs::read(path)
+    chip::files::read_bounded(path, limit, kind)
 }
 
 /// Largest netlist file read, in bytes (about 250,000 connection tables).

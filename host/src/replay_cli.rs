@@ -13,13 +13,8 @@ use crate::run::HostError;
 /// lines and a header line. Errors name the file and line; `wrong_width`
 /// words the error for a row of another length.
 pub fn read_rows(path: &Path, width: usize, wrong_width: impl Fn(usize) -> String) -> Result<Vec<Vec<f64>>, HostError> {
-    let io = |err| HostError::Io { path: path.display().to_string(), err };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() || meta.len() > MAX_ROWS_BYTES {
-        let why = format!("not a regular file of at most {MAX_ROWS_BYTES} bytes");
-        return Err(io(std::io::Error::new(std::io::ErrorKind::InvalidInput, why)));
-    }
-    let text = std::fs::read_to_string(path).map_err(io)?;
+    let text = chip::files::read_text_bounded(path, MAX_ROWS_BYTES, "a row file")
+        .map_err(|err| HostError::Io { path: path.display().to_string(), err })?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
