@@ -33,6 +33,12 @@ pub struct BenchResult {
     pub syn_events_per_s: f64,
     /// Wall time per compartment per step, ns.
     pub ns_per_compartment_step: f64,
+    /// Emulator memory per compartment (state, configuration, routes), bytes.
+    pub bytes_per_compartment: f64,
+    /// Emulator memory per synapse, bytes.
+    pub bytes_per_synapse: f64,
+    /// The chip's own synapse memory per synapse for the same network, bytes.
+    pub chip_bytes_per_synapse: f64,
 }
 
 /// Runs `image` for at least `min_time` after a warm-up and reports the
@@ -52,10 +58,9 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option
     loop {
         for _ in 0..batch {
             step(&mut chip);
-            for (_, c) in chip.core_counts() {
-                spikes += c.spikes as u64;
-                syn_ops += c.syn_ops as u64;
-            }
+            let (s, o) = chip.activity();
+            spikes += s;
+            syn_ops += o;
         }
         steps += batch;
         if start.elapsed() >= min_time {
@@ -64,6 +69,7 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option
         batch = (batch * 2).min(1 << 16);
     }
     let secs = start.elapsed().as_secs_f64();
+    let mem = chip.memory();
     BenchResult {
         workload: if timing.is_some() { format!("{}+timing", image.name) } else { image.name.clone() },
         steps_per_s: steps as f64 / secs,
@@ -75,5 +81,8 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option
         syn_ops_per_step: syn_ops as f64 / steps as f64,
         syn_events_per_s: syn_ops as f64 / secs,
         ns_per_compartment_step: secs * 1e9 / (steps * n_cx as u64) as f64,
+        bytes_per_compartment: mem.bytes_per_compartment(),
+        bytes_per_synapse: mem.bytes_per_synapse(),
+        chip_bytes_per_synapse: mem.chip_bytes_per_synapse(),
     }
 }

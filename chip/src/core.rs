@@ -1,63 +1,24 @@
 //! One neurocore: its frozen configuration (expanded from the image into
-//! flat per-compartment arrays), its struct-of-arrays state, and the two
-//! halves of the spiking phase: spike delivery into the dendritic
-//! accumulators (§1 steps 1–2) and the compartment update (§1 steps 3–10,
-//! with the tree joins of §2).
+//! flat per-compartment arrays), its struct-of-arrays state, its dendritic
+//! accumulators, and the two halves of the spiking phase: spike delivery
+//! into the accumulators (§1 steps 1–2) and the compartment update (§1
+//! steps 3–10, with the tree joins of §2).
+//!
+//! A spike's synapses are queued on their core as soon as the spike is
+//! sent, and the core adds them into its accumulators just before its next
+//! update, when its accumulators are in cache anyway; sums commute, so the
+//! order spikes arrive in changes nothing.
 
-use crate::arith::{bias_value, decay_trunc0_24, weight_eff, wrap_signed};
-use crate::image::CoreImage;
+use crate::arith::{bias_value, decay_trunc0_24, wrap_signed};
+use crate::image::{CoreImage, Image};
+use crate::mesh::Hops;
+use crate::routing::{self, CoreRoutes, SynapseEntry};
 use crate::spec::MAX_COMPARTMENTS;
-use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT, WEIGHT_SHIFT};
+use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT};
 use crate::tree::{join, JoinOp, StackEntry, StackIn, StackOut, ThresholdBehavior};
 use crate::types::CoreAddr;
 use std::collections::HashMap;
 use std::sync::Arc;
-
-/// A spike on its way to an input axon of some core.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SpikeMsg {
-    /// Index of the destination core in the chip's core list.
-    pub core: u32,
-    /// Input axon on that core.
-    pub axon: u16,
-}
-
-/// A synapse as delivery reads it, packed in 4 bytes so the synapse lists
-/// stay in cache: the effective weight is always a multiple of 2^6 (§3) and
-/// w/64 = wMant·2^wgtExp fits 16 bits; target (10 bits) and delay (6 bits)
-/// share the other 16.
-#[derive(Debug, Clone, Copy)]
-struct SynapseEntry {
-    weight_64: i16,
-    target_delay: u16,
-}
-
-impl SynapseEntry {
-    const TARGET_BITS: u32 = 10;
-
-    fn new(weight: i32, target: u16, delay: u8) -> Self {
-        debug_assert_eq!(weight % (1 << WEIGHT_SHIFT), 0);
-        SynapseEntry {
-            weight_64: (weight >> WEIGHT_SHIFT) as i16,
-            target_delay: target | (delay as u16) << Self::TARGET_BITS,
-        }
-    }
-
-    #[inline(always)]
-    fn weight(self) -> i32 {
-        (self.weight_64 as i32) << WEIGHT_SHIFT
-    }
-
-    #[inline(always)]
-    fn target(self) -> usize {
-        (self.target_delay & ((1 << Self::TARGET_BITS) - 1)) as usize
-    }
-
-    #[inline(always)]
-    fn delay(self) -> usize {
-        (self.target_delay >> Self::TARGET_BITS) as usize
-    }
-}
 
 /// Tree fields of one compartment, unpacked from its profile.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -89,28 +50,6 @@ pub struct Dynamics {
     tree: TreeCfg,
 }
 
-/// Where a spike goes: the counter, the fired list, the output axons.
-struct SpikeSink<'a> {
-    count: &'a mut [u32],
-    fired: &'a mut Vec<u16>,
-    outbox: &'a mut Vec<SpikeMsg>,
-    hops: crate::mesh::Hops,
-}
-
-impl SpikeSink<'_> {
-    #[inline(always)]
-    fn spike(&mut self, cx: usize, cfg: &CoreConfig) {
-        self.count[cx] = self.count[cx].wrapping_add(1);
-        self.fired.push(cx as u16);
-        let range = cfg.out_start[cx] as usize..cfg.out_start[cx + 1] as usize;
-        // Fan-outs are short: a plain loop beats a memcpy call.
-        for (&m, &h) in cfg.out_dest[range.clone()].iter().zip(&cfg.out_hops[range]) {
-            self.outbox.push(m);
-            self.hops.add_packed(h);
-        }
-    }
-}
-
 /// The arrays [`plain_kernel`] reads and writes, all of one core's length.
 struct Lanes<'a> {
     q: &'a mut [i32],
@@ -129,7 +68,7 @@ struct Lanes<'a> {
 /// so that it vectorizes; built for AVX2 and SSE4.1 and picked at run time.
 /// Returns the wrap/clip counts (q0, u, u2, v high, v low) and the number of
 /// active updates.
-#[multiversion::multiversion(targets("x86_64+avx2", "x86_64+sse4.1"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx2+bmi2", "x86_64+avx2", "x86_64+sse4.1"))]
 #[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
 fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
     let n = l.q.len();
@@ -285,14 +224,54 @@ pub struct CoreConfig {
     runs: Vec<Run>,
     vmin: i32,
     vmax: i32,
-    ring_mask: usize,
-    axon_start: Vec<u32>,
-    synapses: Vec<SynapseEntry>,
-    out_start: Vec<u32>,
-    out_dest: Vec<SpikeMsg>,
-    /// Hops of each output axon, parallel to `out_dest`, packed in one word
-    /// (`mesh::Hops::pack`) to keep the table small.
-    out_hops: Vec<u32>,
+    /// Where the core's input axons' synapses are, and where its spikes go.
+    pub routes: CoreRoutes,
+}
+
+/// Every core's frozen configuration, and the synapse store their routes
+/// point into.
+#[derive(Debug, Clone)]
+pub struct Board {
+    /// The cores, in image order.
+    pub cores: Vec<CoreConfig>,
+    /// Every input axon's synapses (see `routing`).
+    pub synapses: Vec<SynapseEntry>,
+}
+
+impl Board {
+    /// Bytes of configuration: per-compartment tables, routes, and each
+    /// dynamics buffer once, however many cores share it.
+    pub fn config_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let mut seen = std::collections::HashSet::new();
+        let mut bytes = 0;
+        for c in &self.cores {
+            bytes += size_of::<CoreConfig>()
+                + c.kind.capacity()
+                + c.dynamics.capacity() * size_of::<Dynamics>()
+                + c.runs.capacity() * size_of::<Run>()
+                + c.routes.bytes();
+            for r in &c.runs {
+                if seen.insert(Arc::as_ptr(&r.src)) {
+                    bytes += r.src.r_u.capacity() * 4 * 4;
+                }
+            }
+        }
+        bytes
+    }
+
+    /// Bytes of the synapse store.
+    pub fn synapse_bytes(&self) -> usize {
+        self.synapses.capacity() * std::mem::size_of::<SynapseEntry>()
+    }
+
+    /// Expands a validated image.
+    pub fn new(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> Self {
+        let (synapses, routes) = routing::build(image, core_index);
+        let mut shared = SharedDynamics::new();
+        let cores = image.cores.iter().zip(routes).map(|(c, r)| CoreConfig::new(c, r, &mut shared)).collect();
+        Board { cores, synapses }
+    }
 }
 
 /// Counts of what one core did in one timestep (input to the timing model).
@@ -351,6 +330,82 @@ impl OverflowLog {
     }
 }
 
+/// The synapses spikes reached for one step, waiting to be added in.
+#[derive(Debug, Clone, Default)]
+struct Queued {
+    synapses: Vec<SynapseEntry>,
+    axons: u32,
+}
+
+/// A core's dendritic accumulators (§1 steps 1–2): one ring slot per step
+/// of delay, each holding every compartment's summed input, and the
+/// synapses queued for the next two steps.
+#[derive(Debug, Clone)]
+pub struct Dendrites {
+    /// Slot-major: slot k holds compartments k·n … k·n + n − 1.
+    q: Vec<i32>,
+    n: usize,
+    ring_mask: usize,
+    /// Indexed by step parity: input for step s waits in `queued[s & 1]`.
+    queued: [Queued; 2],
+}
+
+impl Dendrites {
+    /// Bytes held (accumulators and queues at their current capacity).
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.q.capacity() * 4
+            + self.queued.iter().map(|q| q.synapses.capacity() * std::mem::size_of::<SynapseEntry>()).sum::<usize>()
+    }
+
+    /// Empty accumulators for `img`'s core.
+    pub fn new(img: &CoreImage) -> Self {
+        let (n, ring) = (img.compartments.len(), ring_len(img));
+        Dendrites { q: vec![0; n * ring], n, ring_mask: ring - 1, queued: Default::default() }
+    }
+
+    /// A spike reaches an input axon of this core in step `s` (now or the
+    /// next step): the axon's synapses `list` wait to be added in.
+    #[inline(always)]
+    pub fn queue(&mut self, list: &[SynapseEntry], s: u32) {
+        let q = &mut self.queued[s as usize & 1];
+        q.axons += 1;
+        // One synapse is common (a spike per target): skip the memcpy call.
+        if let [syn] = list {
+            q.synapses.push(*syn);
+        } else {
+            q.synapses.extend_from_slice(list);
+        }
+    }
+
+    /// §1 step 2 for step `t`: every queued synapse adds into the slot of
+    /// step t + delay. Returns (axons, synapses, delayed synapses).
+    fn deliver(&mut self, t: u32) -> (u32, u32, u32) {
+        let queued = &mut self.queued[t as usize & 1];
+        let (n, mask) = (self.n, self.ring_mask);
+        let mut delayed = 0u32;
+        if mask == 0 {
+            // No delays on this core: one slot.
+            let q = &mut self.q[..n];
+            for syn in &queued.synapses {
+                let q = &mut q[syn.target()];
+                *q = q.wrapping_add(syn.weight());
+            }
+        } else {
+            for syn in &queued.synapses {
+                delayed += u32::from(syn.delay() != 0);
+                let slot = (t as usize + syn.delay()) & mask;
+                let q = &mut self.q[slot * n + syn.target()];
+                *q = q.wrapping_add(syn.weight());
+            }
+        }
+        let counts = (queued.axons, queued.synapses.len() as u32, delayed);
+        queued.synapses.clear();
+        queued.axons = 0;
+        counts
+    }
+}
+
 /// A core's mutable state: struct of arrays, plus the scratch the step uses.
 #[derive(Debug, Clone)]
 pub struct CoreState {
@@ -370,19 +425,20 @@ pub struct CoreState {
     pub fired: Vec<u16>,
     /// Wrap and clip events so far.
     pub overflow: OverflowLog,
-    /// What the core did in the last step.
-    pub counts: CoreCounts,
+    /// What the core did in the last step, but for the send side, which
+    /// [`CoreState::counts`] adds from `fired` when asked.
+    counts: CoreCounts,
     bias: Vec<i32>,
-    q: Vec<i32>,
+    /// Spikes from the host and the image's stimuli, delivered at the start
+    /// of the next step.
     inbox: Vec<u16>,
-    outbox: Vec<SpikeMsg>,
     spiked: Vec<u8>,
 }
 
 impl CoreConfig {
     /// Expands a validated core image. `core_index` maps a core address to
     /// its index in the chip's list (every output axon's target exists).
-    pub fn new(img: &CoreImage, core_index: impl Fn(CoreAddr) -> u32, shared: &mut SharedDynamics) -> Self {
+    fn new(img: &CoreImage, routes: CoreRoutes, shared: &mut SharedDynamics) -> Self {
         let n_cx = img.compartments.len();
         let mut cfg = CoreConfig {
             addr: img.addr,
@@ -392,12 +448,7 @@ impl CoreConfig {
             runs: Vec::new(),
             vmin: img.neg_vm_limit.vmin(),
             vmax: img.pos_vm_limit.vmax(),
-            ring_mask: ring_len(img) - 1,
-            axon_start: Vec::with_capacity(img.input_axons.len() + 1),
-            synapses: Vec::new(),
-            out_start: vec![0; n_cx + 1],
-            out_dest: Vec::with_capacity(img.output_axons.len()),
-            out_hops: Vec::with_capacity(img.output_axons.len()),
+            routes,
         };
         let mut spans: Vec<(usize, usize, bool)> = Vec::new();
         for cx in &img.compartments {
@@ -452,40 +503,12 @@ impl CoreConfig {
             };
             cfg.runs.push(run);
         }
-        for axon in &img.input_axons {
-            cfg.axon_start.push(cfg.synapses.len() as u32);
-            for s in &axon.synapses {
-                let fmt = &img.synapse_formats[s.format as usize];
-                cfg.synapses.push(SynapseEntry::new(
-                    weight_eff(s.weight_mant, fmt.weight_exp.get()),
-                    s.target,
-                    s.delay.get(),
-                ));
-            }
-        }
-        cfg.axon_start.push(cfg.synapses.len() as u32);
-        // Output axons grouped by source compartment (CSR), in image order.
-        for out in &img.output_axons {
-            cfg.out_start[out.source as usize + 1] += 1;
-        }
-        for i in 0..n_cx {
-            cfg.out_start[i + 1] += cfg.out_start[i];
-        }
-        let mut fill = cfg.out_start.clone();
-        cfg.out_dest.resize(img.output_axons.len(), SpikeMsg { core: 0, axon: 0 });
-        cfg.out_hops.resize(img.output_axons.len(), 0);
-        for out in &img.output_axons {
-            let slot = &mut fill[out.source as usize];
-            cfg.out_dest[*slot as usize] = SpikeMsg { core: core_index(out.target.core), axon: out.target.axon };
-            cfg.out_hops[*slot as usize] = crate::mesh::hops(img.addr, out.target.core).pack();
-            *slot += 1;
-        }
         cfg
     }
 
     /// Input axons on the core.
     pub fn n_input_axons(&self) -> usize {
-        self.axon_start.len() - 1
+        self.routes.axons.len()
     }
 }
 
@@ -507,11 +530,22 @@ impl CoreState {
             overflow: OverflowLog::default(),
             counts: CoreCounts::default(),
             bias,
-            q: vec![0; n * ring_len(img)],
             inbox: Vec::new(),
-            outbox: Vec::new(),
             spiked: Vec::with_capacity(n),
         }
+    }
+
+    /// Bytes held (state arrays and scratch at their current capacity).
+    pub fn bytes(&self) -> usize {
+        let n = self.u.capacity() + self.v.capacity() + self.refractory.capacity() + self.bias.capacity();
+        std::mem::size_of::<Self>()
+            + n * 4
+            + self.bias_mant.capacity() * 2
+            + self.bias_exp.capacity()
+            + self.spike_count.capacity() * 4
+            + self.fired.capacity() * 2
+            + self.inbox.capacity() * 2
+            + self.spiked.capacity()
     }
 
     /// Sets compartment `cx`'s bias registers (already range-checked).
@@ -526,60 +560,65 @@ impl CoreState {
         self.inbox.push(axon);
     }
 
-    /// The spike messages the last step produced, in source order.
-    pub fn outbox(&self) -> &[SpikeMsg] {
-        &self.outbox
-    }
-
-    /// Runs the spiking phase of step `t` on this core: delivery, then update.
-    pub fn spiking_phase(&mut self, cfg: &CoreConfig, t: u32) {
+    /// Runs the update half of step `t`'s spiking phase on this core: the
+    /// host's spikes arrive, every compartment updates, and `fired` lists
+    /// the compartments that spiked. Their spikes are the caller's to send
+    /// (see `shard`); this core's own input for the step must be in `dend`.
+    pub fn spiking_phase(&mut self, cfg: &CoreConfig, store: &[SynapseEntry], dend: &mut Dendrites, t: u32) {
         self.counts = CoreCounts::default();
-        self.outbox.clear();
         self.fired.clear();
-        self.deliver(cfg, t);
-        self.update(cfg, t);
-    }
-
-    /// §1 step 2: spikes from step t−1 add into the accumulator slot of step t + delay.
-    #[inline(never)]
-    fn deliver(&mut self, cfg: &CoreConfig, t: u32) {
-        let n = cfg.n_cx;
-        // Sums commute, so reading the lists in address order changes nothing
-        // but the cache misses (worth it only for long queues).
-        if self.inbox.len() > 64 {
-            self.inbox.sort_unstable();
-        }
         for &axon in &self.inbox {
-            let a = axon as usize;
-            let list = &cfg.synapses[cfg.axon_start[a] as usize..cfg.axon_start[a + 1] as usize];
-            self.counts.axons_in += 1;
-            self.counts.syn_ops += list.len() as u32;
-            let mut delayed = 0u32;
-            for s in list {
-                delayed += u32::from(s.delay() != 0);
-                let slot = (t as usize + s.delay()) & cfg.ring_mask;
-                let q = &mut self.q[slot * n + s.target()];
-                *q = q.wrapping_add(s.weight());
-            }
-            self.counts.delayed_syn_ops += delayed;
+            dend.queue(cfg.routes.axons[axon as usize].synapses(store), t);
         }
         self.inbox.clear();
+        let (axons, syn_ops, delayed) = dend.deliver(t);
+        self.counts.axons_in = axons;
+        self.counts.syn_ops = syn_ops;
+        self.counts.delayed_syn_ops = delayed;
+        self.update(cfg, dend, t);
+    }
+
+    /// What the core did in the last step; `cfg` is its configuration and
+    /// `cores` the board's. The send side (messages and hops) is summed here
+    /// from the spikes in `fired`, so the step itself never counts hops.
+    pub fn counts(&self, cfg: &CoreConfig, cores: &[CoreConfig]) -> CoreCounts {
+        let mut hops = Hops::default();
+        let mut msgs = 0;
+        for &cx in &self.fired {
+            for r in cfg.routes.out(cx as usize) {
+                msgs += 1;
+                hops.add(crate::mesh::hops(cfg.addr, cores[r.core as usize].addr));
+            }
+        }
+        CoreCounts {
+            msgs_out: msgs,
+            hops_east_west: hops.east_west,
+            hops_north_south: hops.north_south,
+            chip_hops_east_west: hops.chip_east_west,
+            chip_hops_north_south: hops.chip_north_south,
+            ..self.counts
+        }
+    }
+
+    /// Spikes and synaptic operations of the last step (cheaper than
+    /// [`CoreState::counts`]).
+    pub fn activity(&self) -> (u32, u32) {
+        (self.counts.spikes, self.counts.syn_ops)
     }
 
     /// §1 steps 3–10 for every compartment, in index order: runs outside
     /// trees go through the vectorized [`plain_kernel`] and a scan for the
     /// few that spiked; runs inside trees go through [`tree_run`], which
     /// carries the dendritic stack (plain compartments never touch it).
-    fn update(&mut self, cfg: &CoreConfig, t: u32) {
+    fn update(&mut self, cfg: &CoreConfig, dend: &mut Dendrites, t: u32) {
         let n = cfg.n_cx;
-        let row = (t as usize & cfg.ring_mask) * n;
+        let row = (t as usize & dend.ring_mask) * n;
         self.spiked.resize(n, 0);
-        let q = &mut self.q[row..row + n];
-        let mut sink = SpikeSink {
-            count: &mut self.spike_count[..n],
-            fired: &mut self.fired,
-            outbox: &mut self.outbox,
-            hops: crate::mesh::Hops::default(),
+        let q = &mut dend.q[row..row + n];
+        let (count, fired) = (&mut self.spike_count[..n], &mut self.fired);
+        let mut spike = |cx: usize| {
+            count[cx] = count[cx].wrapping_add(1);
+            fired.push(cx as u16);
         };
         let mut stack = Stack { entries: [StackEntry::default(); STACK_DEPTH], len: 0 };
         let mut wraps = [0u32; 6];
@@ -614,7 +653,7 @@ impl CoreState {
                 if u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) != 0 {
                     for (k, &f) in chunk.iter().enumerate() {
                         if f != 0 {
-                            sink.spike(base + k, cfg);
+                            spike(base + k);
                         }
                     }
                 }
@@ -622,20 +661,14 @@ impl CoreState {
             }
             for (k, &f) in chunks.remainder().iter().enumerate() {
                 if f != 0 {
-                    sink.spike(base + k, cfg);
+                    spike(base + k);
                 }
             }
         }
-        let hops = sink.hops;
         self.counts.cx_updates = n as u32;
         self.counts.update_slots = n.div_ceil(4) as u32 * 4;
         self.counts.active_updates = wraps[5];
         self.counts.spikes = self.fired.len() as u32;
-        self.counts.msgs_out = self.outbox.len() as u32;
-        self.counts.hops_east_west = hops.east_west;
-        self.counts.hops_north_south = hops.north_south;
-        self.counts.chip_hops_east_west = hops.chip_east_west;
-        self.counts.chip_hops_north_south = hops.chip_north_south;
         self.overflow.add(&OverflowLog {
             q_wraps: wraps[0] as u64,
             u_wraps: wraps[1] as u64,

@@ -2,9 +2,9 @@
 //! core's SNIPs and channels, and the timestep in chip order (spec §4):
 //! spiking, pre-learning management, learning, management, barrier.
 
-use crate::core::{CoreConfig, CoreCounts, CoreState, OverflowLog};
+use crate::core::{Board, CoreConfig, CoreCounts, OverflowLog};
 use crate::image::{ChannelDir, Image, ImageError, Stimulus, Symbol};
-use crate::mesh;
+use crate::shard::Cores;
 use crate::snip::{ChannelError, Channels, MgmtCounts, Phase, RunState, Snip, SnipCtx, SnipError, SnipRegistry};
 use crate::spec::CORES_PER_CHIP;
 use crate::timing::{CoreTiming, CostTable, StepTiming};
@@ -14,7 +14,42 @@ use std::sync::Arc;
 
 /// Networks with fewer compartments than this step on one thread: below it,
 /// starting a thread costs more than it saves (measured with `chipemu bench`).
-pub const PARALLEL_MIN_CX: usize = 16_384;
+pub const PARALLEL_MIN_CX: usize = 2_048;
+
+/// What a loaded board costs in memory, next to what the chip itself spends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct MemoryUse {
+    /// Compartments on the board.
+    pub compartments: usize,
+    /// Synapses on the board.
+    pub synapses: usize,
+    /// Bytes of compartment state, accumulators, queues and mail.
+    pub state_bytes: usize,
+    /// Bytes of configuration: dynamics tables, axon tables and routes.
+    pub config_bytes: usize,
+    /// Bytes of the synapse store.
+    pub synapse_bytes: usize,
+    /// Bytes the chip's own synapse memory uses for the same synapses (its
+    /// 64-bit words).
+    pub chip_synapse_bytes: usize,
+}
+
+impl MemoryUse {
+    /// State and configuration per compartment.
+    pub fn bytes_per_compartment(&self) -> f64 {
+        (self.state_bytes + self.config_bytes) as f64 / self.compartments.max(1) as f64
+    }
+
+    /// Store bytes per synapse.
+    pub fn bytes_per_synapse(&self) -> f64 {
+        self.synapse_bytes as f64 / self.synapses.max(1) as f64
+    }
+
+    /// The chip's synapse-memory bytes per synapse.
+    pub fn chip_bytes_per_synapse(&self) -> f64 {
+        self.chip_synapse_bytes as f64 / self.synapses.max(1) as f64
+    }
+}
 
 /// A SNIP failed during a step.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -78,8 +113,8 @@ struct LoadedSnip {
 /// An emulated board of one or more chips, loaded with an image.
 pub struct Chip {
     image: Image,
-    configs: Arc<Vec<CoreConfig>>,
-    states: Vec<CoreState>,
+    board: Arc<Board>,
+    cores: Cores,
     core_table: CoreTable,
     snips: Vec<LoadedSnip>,
     registry: SnipRegistry,
@@ -89,6 +124,7 @@ pub struct Chip {
     time: u32,
     initialized: bool,
     threads: usize,
+    parallel_min_cx: usize,
     total_cx: usize,
     workers: Option<Workers>,
     mgmt: MgmtCounts,
@@ -111,9 +147,8 @@ impl Chip {
         image.validate()?;
         let core_table = CoreTable::new(image);
         let lookup = |a: CoreAddr| core_table.core(a).expect("validate() checked every target core") as u32;
-        let mut shared = crate::core::SharedDynamics::new();
-        let configs = Arc::new(image.cores.iter().map(|c| CoreConfig::new(c, lookup, &mut shared)).collect());
-        let states = image.cores.iter().map(CoreState::new).collect();
+        let board = Arc::new(Board::new(image, lookup));
+        let cores = Cores::new(image);
         let channels = Channels::new(&image.channels);
         registry.check(image)?;
         let snips = image
@@ -124,10 +159,10 @@ impl Chip {
         let mut stimuli = image.stimuli.clone();
         stimuli.sort_by_key(|s| s.time); // stable: same-step spikes keep image order
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        Ok(Chip {
+        let mut chip = Chip {
             image: image.clone(),
-            configs,
-            states,
+            board,
+            cores,
             core_table,
             snips,
             registry: registry.clone(),
@@ -137,11 +172,14 @@ impl Chip {
             time: 0,
             initialized: false,
             threads,
+            parallel_min_cx: PARALLEL_MIN_CX,
             total_cx: image.cores.iter().map(|c| c.compartments.len()).sum(),
             workers: None,
             mgmt: MgmtCounts::default(),
             timing: None,
-        })
+        };
+        chip.set_threads(threads);
+        Ok(chip)
     }
 
     /// The loaded image.
@@ -149,11 +187,23 @@ impl Chip {
         &self.image
     }
 
-    /// Threads the spiking phase may use (1 = always sequential). Results do
-    /// not depend on it.
+    /// Threads the spiking phase may use (1 = always sequential). Networks
+    /// under the parallel threshold step on one thread whatever this says.
+    /// Results do not depend on it.
     pub fn set_threads(&mut self, threads: usize) {
         self.threads = threads.max(1);
         self.workers = None;
+        let parallel = self.total_cx >= self.parallel_min_cx;
+        let shards = if parallel { self.threads.min(self.board.cores.len()) } else { 1 };
+        self.cores.reshard(&self.board, shards, self.time);
+    }
+
+    /// Networks with fewer compartments than `cx` step on one thread
+    /// (default [`PARALLEL_MIN_CX`]); 0 splits any network over the threads,
+    /// which is how the tests check that splitting never changes a result.
+    pub fn set_parallel_threshold(&mut self, cx: usize) {
+        self.parallel_min_cx = cx;
+        self.set_threads(self.threads);
     }
 
     /// Steps completed.
@@ -164,14 +214,15 @@ impl Chip {
     /// Back to the state just after loading: zero state, image biases, empty channels.
     pub fn reset(&mut self) {
         let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
-        let (threads, table) = (self.threads, self.timing.as_ref().map(|t| t.table));
+        let (threads, min_cx, table) = (self.threads, self.parallel_min_cx, self.timing.as_ref().map(|t| t.table));
         *self = fresh;
-        self.threads = threads;
+        self.parallel_min_cx = min_cx;
+        self.set_threads(threads);
         self.set_timing(table);
     }
 
     fn locate(&self, cx: CxAddr) -> Result<(usize, usize), AddrError> {
-        self.core_table.locate(cx, &self.configs).ok_or(AddrError::Compartment(cx))
+        self.core_table.locate(cx, &self.board.cores).ok_or(AddrError::Compartment(cx))
     }
 
     /// Runs one timestep.
@@ -188,7 +239,8 @@ impl Chip {
         self.phase_management(Phase::Mgmt)?;
         self.phase_barrier();
         if let Some(t) = &mut self.timing {
-            let cores = self.configs.iter().zip(&self.states).map(|(c, s)| (c.addr, &s.counts));
+            let cores =
+                self.board.cores.iter().zip(self.cores.states()).map(|(c, s)| (c.addr, s.counts(c, &self.board.cores)));
             t.last = t.table.step(cores, &self.mgmt, t.tiles, t.chips);
             t.total.accumulate(&t.last);
             t.steps += 1;
@@ -201,7 +253,8 @@ impl Chip {
     pub fn set_timing(&mut self, table: Option<&'static CostTable>) {
         self.timing = table.map(|table| {
             let mut tiles: Vec<(u16, usize)> = self
-                .configs
+                .board
+                .cores
                 .iter()
                 .map(|c| (c.addr.chip, c.addr.core as usize / crate::spec::CORES_PER_TILE))
                 .collect();
@@ -233,7 +286,12 @@ impl Chip {
     /// Each core's modelled spiking phase in the last step, when timing is on.
     pub fn core_timings(&self) -> Vec<CoreTiming> {
         let Some(t) = &self.timing else { return Vec::new() };
-        self.configs.iter().zip(&self.states).map(|(c, s)| t.table.core(c.addr, &s.counts)).collect()
+        self.board
+            .cores
+            .iter()
+            .zip(self.cores.states())
+            .map(|(c, s)| t.table.core(c.addr, &s.counts(c, &self.board.cores)))
+            .collect()
     }
 
     /// Runs `steps` timesteps.
@@ -247,17 +305,14 @@ impl Chip {
     /// SPK: every core delivers last step's spikes and updates its compartments.
     fn phase_spiking(&mut self) {
         let t = self.time;
-        let threads = self.threads.min(self.configs.len());
-        if threads <= 1 || self.total_cx < PARALLEL_MIN_CX {
-            for (cfg, st) in self.configs.iter().zip(&mut self.states) {
-                st.spiking_phase(cfg, t);
-            }
+        let (shards, owner) = self.cores.shards_mut();
+        if let [shard] = shards {
+            shard.spiking_phase(&self.board, owner, t);
             return;
         }
-        let configs = &self.configs;
-        self.workers
-            .get_or_insert_with(|| Workers::new(Arc::clone(configs), threads))
-            .spiking_phase(&mut self.states, t);
+        let board = &self.board;
+        let workers = self.workers.get_or_insert_with(|| Workers::new(Arc::clone(board), owner, shards.len()));
+        workers.spiking_phase(shards, t);
     }
 
     /// LRN: images carry no learning rules, so there is nothing to update.
@@ -277,8 +332,8 @@ impl Chip {
             self.mgmt.runs += 1;
             let mut ctx = SnipCtx {
                 time_step,
-                configs: &self.configs,
-                states: &mut self.states,
+                configs: &self.board.cores,
+                states: &mut self.cores,
                 cores: &self.core_table,
                 channels: &mut self.channels,
                 bias_ports: &self.image.bias_ports,
@@ -293,7 +348,7 @@ impl Chip {
     /// Barrier: spikes of this step and stimuli stamped with it move to the
     /// input queues of the next step.
     fn phase_barrier(&mut self) {
-        mesh::exchange(&mut self.states);
+        self.cores.exchange();
         while let Some(s) = self.stimuli.get(self.next_stimulus) {
             if s.time > self.time {
                 break;
@@ -302,7 +357,7 @@ impl Chip {
             self.next_stimulus += 1;
             if s.time == self.time {
                 let c = self.core_table.core(s.axon.core).expect("validated");
-                self.states[c].push_inbox(s.axon.axon);
+                self.cores.state_mut(c).push_inbox(s.axon.axon);
             }
         }
     }
@@ -312,31 +367,31 @@ impl Chip {
     /// Compartment `cx`'s current u.
     pub fn u(&self, cx: CxAddr) -> Result<i32, AddrError> {
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].u[i])
+        Ok(self.cores.state(c).u[i])
     }
 
     /// Compartment `cx`'s voltage v.
     pub fn v(&self, cx: CxAddr) -> Result<i32, AddrError> {
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].v[i])
+        Ok(self.cores.state(c).v[i])
     }
 
     /// Whether `cx` spiked in the last step.
     pub fn spiked(&self, cx: CxAddr) -> Result<bool, AddrError> {
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].fired.binary_search(&(i as u16)).is_ok())
+        Ok(self.cores.state(c).fired.binary_search(&(i as u16)).is_ok())
     }
 
     /// Compartment `cx`'s spike counter.
     pub fn spike_count(&self, cx: CxAddr) -> Result<u32, AddrError> {
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].spike_count[i])
+        Ok(self.cores.state(c).spike_count[i])
     }
 
     /// Writes `cx`'s bias registers; effective from the next step.
     pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), AddrError> {
         let (c, i) = self.locate(cx)?;
-        self.states[c].set_bias(i, mant.get(), exp.get());
+        self.cores.state_mut(c).set_bias(i, mant.get(), exp.get());
         Ok(())
     }
 
@@ -344,8 +399,8 @@ impl Chip {
     /// it reaches the targets' u in the next step (plus the synapse delay).
     pub fn inject(&mut self, axon: AxonAddr) -> Result<(), AddrError> {
         match self.core_table.core(axon.core) {
-            Some(c) if (axon.axon as usize) < self.configs[c].n_input_axons() => {
-                self.states[c].push_inbox(axon.axon);
+            Some(c) if (axon.axon as usize) < self.board.cores[c].n_input_axons() => {
+                self.cores.state_mut(c).push_inbox(axon.axon);
                 Ok(())
             }
             _ => Err(AddrError::Axon(axon)),
@@ -375,7 +430,7 @@ impl Chip {
     /// Wrap and clip events over all cores since loading.
     pub fn overflow(&self) -> OverflowLog {
         let mut total = OverflowLog::default();
-        for s in &self.states {
+        for s in self.cores.states() {
             total.add(&s.overflow);
         }
         total
@@ -383,7 +438,25 @@ impl Chip {
 
     /// What each core did in the last step, in image core order.
     pub fn core_counts(&self) -> impl Iterator<Item = (CoreAddr, CoreCounts)> + '_ {
-        self.configs.iter().zip(&self.states).map(|(c, s)| (c.addr, s.counts))
+        self.board.cores.iter().zip(self.cores.states()).map(|(c, s)| (c.addr, s.counts(c, &self.board.cores)))
+    }
+
+    /// Memory the loaded board holds (queues at their current size).
+    pub fn memory(&self) -> MemoryUse {
+        let usage: Vec<_> = self.image.cores.iter().map(|c| c.usage()).collect();
+        MemoryUse {
+            compartments: self.total_cx,
+            synapses: usage.iter().map(|u| u.synapses).sum(),
+            state_bytes: self.cores.bytes(),
+            config_bytes: self.board.config_bytes(),
+            synapse_bytes: self.board.synapse_bytes(),
+            chip_synapse_bytes: usage.iter().map(|u| u.synapse_words as usize * 8).sum(),
+        }
+    }
+
+    /// Spikes and synaptic operations over all cores in the last step.
+    pub fn activity(&self) -> (u64, u64) {
+        self.cores.states().map(|s| s.activity()).fold((0, 0), |(a, b), (x, y)| (a + x as u64, b + y as u64))
     }
 
     /// Management-core work in the last step.
@@ -398,6 +471,6 @@ impl Chip {
 
     /// Every compartment on the board, core by core in image order.
     pub fn compartments(&self) -> impl Iterator<Item = CxAddr> + '_ {
-        self.configs.iter().flat_map(|c| (0..c.n_cx).map(move |i| CxAddr { core: c.addr, cx: i as u16 }))
+        self.board.cores.iter().flat_map(|c| (0..c.n_cx).map(move |i| CxAddr { core: c.addr, cx: i as u16 }))
     }
 }

@@ -38,6 +38,8 @@ pub mod link;
 pub mod mesh;
 pub mod networks;
 pub mod probe;
+pub mod routing;
+pub mod shard;
 pub mod snip;
 pub mod spec;
 pub mod timing;

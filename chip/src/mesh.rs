@@ -1,6 +1,6 @@
 //! The network-on-chip and the chip-to-chip links (spec §4): where each core
-//! sits, how many hops a spike travels, and the barrier-time exchange that
-//! moves every spike message to its destination core's input queue.
+//! sits and how many hops a spike travels. (The spikes themselves move in
+//! `shard`.)
 //!
 //! A chip is an 8 × 4 grid of tiles with 4 cores each (core `c` is in tile
 //! `c / 4`, tile `t` at x = `t % 8`, y = `t / 8`). Boards lay chips out in
@@ -8,7 +8,6 @@
 //! then north–south; a spike to another chip crosses the chip grid the same
 //! way and counts chip-to-chip hops separately.
 
-use crate::core::{CoreState, SpikeMsg};
 use crate::spec::{BOARD_CHIPS_X, CORES_PER_TILE, TILES_X};
 use crate::types::CoreAddr;
 
@@ -26,20 +25,13 @@ pub struct Hops {
 }
 
 impl Hops {
-    /// One byte per field: a chip is 8 × 4 tiles, and chip hops above 255
-    /// (a board wider than any built) saturate.
-    pub fn pack(self) -> u32 {
-        let b = |x: u32| x.min(255);
-        b(self.east_west) | b(self.north_south) << 8 | b(self.chip_east_west) << 16 | b(self.chip_north_south) << 24
-    }
-
-    /// Adds a packed [`Hops::pack`] word.
-    #[inline(always)]
-    pub fn add_packed(&mut self, w: u32) {
-        self.east_west += w & 0xff;
-        self.north_south += (w >> 8) & 0xff;
-        self.chip_east_west += (w >> 16) & 0xff;
-        self.chip_north_south += w >> 24;
+    /// Adds another message's (or message set's) hops.
+    #[inline]
+    pub fn add(&mut self, o: Hops) {
+        self.east_west += o.east_west;
+        self.north_south += o.north_south;
+        self.chip_east_west += o.chip_east_west;
+        self.chip_north_south += o.chip_north_south;
     }
 }
 
@@ -65,20 +57,6 @@ pub fn hops(src: CoreAddr, dst: CoreAddr) -> Hops {
         north_south: sy.abs_diff(dy),
         chip_east_west: scx.abs_diff(dcx),
         chip_north_south: scy.abs_diff(dcy),
-    }
-}
-
-/// The barrier-time spike exchange: every message in every core's outbox, in
-/// core order and then in send order, lands in its destination core's input
-/// queue for the next step. This is the one place spikes cross cores and
-/// chips; a multi-process board replaces it with a rank-to-rank exchange.
-pub fn exchange(states: &mut [CoreState]) {
-    for src in 0..states.len() {
-        let n = states[src].outbox().len();
-        for k in 0..n {
-            let SpikeMsg { core, axon } = states[src].outbox()[k];
-            states[core as usize].push_inbox(axon);
-        }
     }
 }
 

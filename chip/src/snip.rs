@@ -6,7 +6,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use crate::core::{CoreConfig, CoreState};
+use crate::core::CoreConfig;
 use crate::image::{ChannelDir, ChannelSpec, Symbol};
 use crate::types::{BiasExp, BiasMant, CxAddr};
 
@@ -149,7 +149,7 @@ impl Channels {
 pub struct SnipCtx<'a> {
     pub(crate) time_step: u32,
     pub(crate) configs: &'a [CoreConfig],
-    pub(crate) states: &'a mut [CoreState],
+    pub(crate) states: &'a mut crate::shard::Cores,
     pub(crate) cores: &'a crate::emulator::CoreTable,
     pub(crate) channels: &'a mut Channels,
     pub(crate) bias_ports: &'a [Symbol],
@@ -181,35 +181,35 @@ impl SnipCtx<'_> {
     pub fn spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].spike_count[i])
+        Ok(self.states.state(c).spike_count[i])
     }
 
     /// Reads and clears a compartment's spike counter, as nengo's I/O SNIP does.
     pub fn take_spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
-        Ok(std::mem::take(&mut self.states[c].spike_count[i]))
+        Ok(std::mem::take(&mut self.states.state_mut(c).spike_count[i]))
     }
 
     /// Probes a compartment's current u.
     pub fn probe_u(&mut self, cx: CxAddr) -> Result<i32, SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].u[i])
+        Ok(self.states.state(c).u[i])
     }
 
     /// Probes a compartment's voltage v.
     pub fn probe_v(&mut self, cx: CxAddr) -> Result<i32, SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
-        Ok(self.states[c].v[i])
+        Ok(self.states.state(c).v[i])
     }
 
     /// Writes a compartment's bias registers; effective from the next step.
     pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
-        self.states[c].set_bias(i, mant.get(), exp.get());
+        self.states.state_mut(c).set_bias(i, mant.get(), exp.get());
         Ok(())
     }
 

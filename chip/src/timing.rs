@@ -230,16 +230,16 @@ impl CostTable {
     }
 
     /// A whole step: cores, management, barrier, static energy.
-    pub fn step<'a>(
+    pub fn step(
         &self,
-        cores: impl Iterator<Item = (CoreAddr, &'a CoreCounts)>,
+        cores: impl Iterator<Item = (CoreAddr, CoreCounts)>,
         mgmt: &MgmtCounts,
         tiles: u64,
         chips: u64,
     ) -> StepTiming {
         let mut t = StepTiming::default();
         for (addr, c) in cores {
-            let ct = self.core(addr, c);
+            let ct = self.core(addr, &c);
             if ct.total_ps() > t.spiking_ps || t.slowest_core.is_none() {
                 t.spiking_ps = ct.total_ps().max(t.spiking_ps);
                 t.slowest_core = Some(addr);

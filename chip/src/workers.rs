@@ -1,90 +1,87 @@
 //! Persistent threads for the spiking phase. Each worker always gets the
-//! same cores, so their state stays in that CPU's cache from step to step
-//! (spawning threads per step moved half the chip between caches and was
-//! slower than one thread). Each step, a worker's cores travel to it by
-//! channel in a reused buffer and come back when done: no locks, no unsafe,
-//! no allocation after the first step.
+//! same shard, so its cores' state stays in that CPU's cache from step to
+//! step (spawning threads per step moved half the chip between caches and
+//! was slower than one thread). Each step, a worker's shard travels to it by
+//! channel and comes back when done: no locks, no unsafe, no allocation.
+//! Waiting spins briefly before blocking, because a step of a large network
+//! takes tens of microseconds and waking a parked thread takes about as long.
 
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use crossbeam::channel::{bounded, Receiver, Sender};
+use crossbeam::channel::{bounded, Receiver, Sender, TryRecvError};
 
-use crate::core::{CoreConfig, CoreState};
+use crate::core::Board;
+use crate::shard::Shard;
 
 struct Job {
     t: u32,
-    first: usize,
-    states: Vec<CoreState>,
+    shard: Shard,
 }
 
 struct Worker {
     to: Sender<Job>,
-    from: Receiver<Vec<CoreState>>,
+    from: Receiver<Shard>,
     handle: Option<JoinHandle<()>>,
-    buffer: Vec<CoreState>,
 }
 
-/// A fixed split of the cores over `threads` threads (the caller's thread
-/// takes the first share).
+/// How long a waiting thread spins before it blocks.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// Receives from `rx`, spinning for up to [`SPIN`] first.
+fn recv_soon<T>(rx: &Receiver<T>) -> Option<T> {
+    let start = Instant::now();
+    loop {
+        match rx.try_recv() {
+            Ok(v) => return Some(v),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) if start.elapsed() < SPIN => std::hint::spin_loop(),
+            Err(TryRecvError::Empty) => return rx.recv().ok(),
+        }
+    }
+}
+
+/// One thread per shard after the first (the caller's thread steps that).
 pub struct Workers {
-    configs: Arc<Vec<CoreConfig>>,
-    /// Start index of each share; share k is `bounds[k]..bounds[k + 1]`.
-    bounds: Vec<usize>,
+    board: Arc<Board>,
+    owner: Arc<Vec<u16>>,
     workers: Vec<Worker>,
 }
 
 impl Workers {
-    /// Splits the cores into `threads` shares of about equal compartment count.
-    pub fn new(configs: Arc<Vec<CoreConfig>>, threads: usize) -> Self {
-        let total: usize = configs.iter().map(|c| c.n_cx).sum();
-        let mut bounds = vec![0];
-        let mut acc = 0;
-        for (i, c) in configs.iter().enumerate() {
-            acc += c.n_cx;
-            if bounds.len() < threads && acc * threads >= total * bounds.len() && i + 1 < configs.len() {
-                bounds.push(i + 1);
-            }
-        }
-        bounds.push(configs.len());
-        let workers = (1..bounds.len() - 1)
+    /// Threads for `shards` shards; `owner` maps each core to its shard.
+    pub fn new(board: Arc<Board>, owner: &[u16], shards: usize) -> Self {
+        let owner = Arc::new(owner.to_vec());
+        let workers = (1..shards)
             .map(|_| {
                 let (to, jobs) = bounded::<Job>(1);
-                let (done, from) = bounded::<Vec<CoreState>>(1);
-                let cfgs = Arc::clone(&configs);
+                let (done, from) = bounded::<Shard>(1);
+                let (board, owner) = (Arc::clone(&board), Arc::clone(&owner));
                 let handle = std::thread::spawn(move || {
-                    while let Ok(mut job) = jobs.recv() {
-                        for (i, st) in job.states.iter_mut().enumerate() {
-                            st.spiking_phase(&cfgs[job.first + i], job.t);
-                        }
-                        if done.send(job.states).is_err() {
+                    while let Some(mut job) = recv_soon(&jobs) {
+                        job.shard.spiking_phase(&board, &owner, job.t);
+                        if done.send(job.shard).is_err() {
                             break;
                         }
                     }
                 });
-                Worker { to, from, handle: Some(handle), buffer: Vec::new() }
+                Worker { to, from, handle: Some(handle) }
             })
             .collect();
-        Workers { configs, bounds, workers }
+        Workers { board, owner, workers }
     }
 
-    /// Runs the spiking phase of step `t` on every core.
-    pub fn spiking_phase(&mut self, states: &mut Vec<CoreState>, t: u32) {
-        // Hand out the shares from the last one backwards, so that each
-        // `drain(start..)` takes exactly one share off the end.
-        for (k, w) in self.workers.iter_mut().enumerate().rev() {
-            let (start, _) = (self.bounds[k + 1], self.bounds[k + 2]);
-            let mut buf = std::mem::take(&mut w.buffer);
-            buf.extend(states.drain(start..));
-            w.to.send(Job { t, first: start, states: buf }).expect("worker threads live as long as the chip");
+    /// Runs the spiking phase of step `t` on every shard.
+    pub fn spiking_phase(&mut self, shards: &mut [Shard], t: u32) {
+        let (mine, theirs) = shards.split_first_mut().expect("at least one shard");
+        for (w, shard) in self.workers.iter().zip(theirs.iter_mut()) {
+            let job = Job { t, shard: std::mem::take(shard) };
+            w.to.send(job).expect("worker threads live as long as the chip");
         }
-        for (i, st) in states.iter_mut().enumerate() {
-            st.spiking_phase(&self.configs[i], t);
-        }
-        for w in &mut self.workers {
-            let mut back = w.from.recv().expect("a core's spiking phase never panics");
-            states.append(&mut back);
-            w.buffer = back;
+        mine.spiking_phase(&self.board, &self.owner, t);
+        for (w, shard) in self.workers.iter().zip(theirs) {
+            *shard = recv_soon(&w.from).expect("a shard's spiking phase never panics");
         }
     }
 }

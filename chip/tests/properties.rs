@@ -219,23 +219,71 @@ proptest! {
     }
 }
 
-/// The parallel spiking phase gives exactly the sequential result.
+/// Per compartment: u, v, spiked, spike counter.
+type CxState = (i32, i32, bool, u32);
+
+/// Every compartment's full state and every core's counts after `steps`
+/// steps on `threads` threads, with any network split when `split_all`.
+fn final_state(img: &Image, steps: u32, threads: usize, split_all: bool) -> (Vec<CxState>, Vec<String>) {
+    let mut chip = Chip::new(img, &SnipRegistry::builtin()).unwrap();
+    if split_all {
+        chip.set_parallel_threshold(0);
+    }
+    chip.set_threads(threads);
+    let mut counts = Vec::new();
+    for _ in 0..steps {
+        chip.step().unwrap();
+        counts.extend(chip.core_counts().map(|(addr, c)| format!("{addr:?} {c:?}")));
+    }
+    let cxs: Vec<CxAddr> = chip.compartments().collect();
+    let state = cxs
+        .iter()
+        .map(|&cx| (chip.u(cx).unwrap(), chip.v(cx).unwrap(), chip.spiked(cx).unwrap(), chip.spike_count(cx).unwrap()))
+        .collect();
+    (state, counts)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+
+    /// Splitting the cores over threads (delays, trees, stimuli and spikes
+    /// crossing between shards included) changes nothing, state or counts.
+    #[test]
+    fn shards_do_not_change_results(seed in any::<u64>(), threads in 2usize..5) {
+        let img = random_image(seed);
+        prop_assert_eq!(final_state(&img, 40, threads, true), final_state(&img, 40, 1, false));
+    }
+}
+
+/// The parallel spiking phase gives exactly the sequential result on a
+/// 100,000-compartment network (391 cores over one to four threads).
 #[test]
 fn threads_do_not_change_results() {
-    let img = chip::networks::chip_network(17, 7); // 17,408 compartments: above the parallel threshold
-    const { assert!(17 * 1024 >= chip::emulator::PARALLEL_MIN_CX) };
-    let run = |threads| {
+    let img = chip::networks::random(100_000, 3);
+    let one = final_state(&img, 30, 1, false);
+    for threads in [2, 3, 4] {
+        assert!(final_state(&img, 30, threads, false) == one, "{threads} threads differ from one");
+    }
+}
+
+/// Changing the thread count between steps, with spikes in flight between
+/// shards, changes nothing either.
+#[test]
+fn resharding_mid_run_keeps_spikes_in_flight() {
+    let img = chip::networks::chip_network(4, 9);
+    let run = |switch: bool| {
         let mut chip = Chip::new(&img, &SnipRegistry::builtin()).unwrap();
-        chip.set_threads(threads);
-        let mut fired = Vec::new();
-        for _ in 0..30 {
-            chip.step().unwrap();
-            for (addr, c) in chip.core_counts() {
-                fired.push((addr, c.spikes, c.syn_ops));
+        chip.set_parallel_threshold(0);
+        chip.set_threads(if switch { 3 } else { 1 });
+        let mut trace = Vec::new();
+        for k in 0..40 {
+            if switch && k % 7 == 3 {
+                chip.set_threads(1 + k % 4);
             }
+            chip.step().unwrap();
+            trace.push(chip.compartments().map(|cx| chip.v(cx).unwrap()).collect::<Vec<_>>());
         }
-        let state: Vec<i32> = chip.compartments().map(|cx| chip.v(cx).unwrap() ^ chip.u(cx).unwrap()).collect();
-        (fired, state)
+        trace
     };
-    assert_eq!(run(1), run(2));
+    assert!(run(true) == run(false));
 }

@@ -372,7 +372,7 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
     } else {
         writeln!(
             out,
-            "{:<17} {:>12} {:>8} {:>12} {:>16} {:>16} {:>10} {:>8} {:>10}",
+            "{:<17} {:>12} {:>8} {:>12} {:>16} {:>16} {:>10} {:>8} {:>10} {:>7} {:>14}",
             "workload",
             "compartments",
             "threads",
@@ -381,12 +381,14 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
             "syn events/s",
             "ns/cx/step",
             "spiking",
-            "syn ops"
+            "syn ops",
+            "B/cx",
+            "B/syn (chip)"
         )?;
         for r in &results {
             writeln!(
                 out,
-                "{:<17} {:>12} {:>8} {:>12.0} {:>16.0} {:>16.0} {:>10.2} {:>7.2}% {:>10.0}",
+                "{:<17} {:>12} {:>8} {:>12.0} {:>16.0} {:>16.0} {:>10.2} {:>7.2}% {:>10.0} {:>7.0} {:>7.2} ({:.2})",
                 r.workload,
                 r.compartments,
                 r.threads,
@@ -395,7 +397,10 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
                 r.syn_events_per_s,
                 r.ns_per_compartment_step,
                 r.spike_fraction * 100.0,
-                r.syn_ops_per_step
+                r.syn_ops_per_step,
+                r.bytes_per_compartment,
+                r.bytes_per_synapse,
+                r.chip_bytes_per_synapse
             )?;
         }
     }

@@ -1,0 +1,270 @@
+//! The board's cores split into shards, one per thread of the spiking
+//! phase, and the spike traffic between them (spec §4's mesh and
+//! chip-to-chip links, as data movement).
+//!
+//! A shard is a run of consecutive cores. A spike whose target core is in
+//! the source's shard is delivered the moment its source has updated (see
+//! `core`); one bound for another shard waits in that pair's mailbox until
+//! the barrier hands the mailbox over, and is delivered at the start of the
+//! next step. Both give the same sums, so results never depend on how the
+//! cores are split. The barrier moves mailboxes, not spikes: no copies, and
+//! no allocation once the mailboxes have grown to the traffic.
+
+use crate::core::{Board, CoreConfig, CoreState, Dendrites};
+use crate::image::Image;
+use crate::routing::{Route, SynapseEntry};
+
+/// Spikes from one shard to another in one step. A route to a single
+/// synapse travels as that synapse, read by the sender from its own part of
+/// the store; a longer one travels as the route (12 bytes), and the
+/// receiver fetches its list ahead while it delivers.
+#[derive(Debug, Default)]
+struct Mailbox {
+    routes: Vec<Route>,
+    synapses: Vec<(u32, SynapseEntry)>,
+}
+
+impl Mailbox {
+    #[inline(always)]
+    fn post(&mut self, r: Route, store: &[SynapseEntry]) {
+        match r.synapses(store) {
+            [syn] => self.synapses.push((r.core, *syn)),
+            _ => self.routes.push(r),
+        }
+    }
+
+    /// Queues everything for step `t` on the receiver's cores (`first` is
+    /// its first core) and empties the box.
+    fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, store: &[SynapseEntry], t: u32) {
+        for (i, r) in self.routes.iter().enumerate() {
+            if let Some(ahead) = self.routes.get(i + 4 * AHEAD) {
+                prefetch(ahead.synapses(store).as_ptr());
+            }
+            dendrites[r.core as usize - first].queue(r.synapses(store), t);
+        }
+        for (core, syn) in &self.synapses {
+            dendrites[*core as usize - first].queue(std::slice::from_ref(syn), t);
+        }
+        self.routes.clear();
+        self.synapses.clear();
+    }
+}
+
+/// Consecutive cores stepped by one thread, and their mail.
+#[derive(Debug, Default)]
+pub struct Shard {
+    /// Index of the first core in the board's core list.
+    first: usize,
+    states: Vec<CoreState>,
+    dendrites: Vec<Dendrites>,
+    /// Spikes this step sent to each shard (empty for this one).
+    outgoing: Vec<Mailbox>,
+    /// Spikes each shard sent here last step, delivered at this step's start.
+    incoming: Vec<Mailbox>,
+    /// This step's spikes as (core in the shard, compartment).
+    sends: Vec<(u32, u32)>,
+}
+
+impl Shard {
+    /// Runs the spiking phase of step `t` on this shard's cores; `owner`
+    /// maps every core of the board to its shard.
+    pub fn spiking_phase(&mut self, board: &Board, owner: &[u16], t: u32) {
+        let (first, store) = (self.first, &board.synapses[..]);
+        for mail in &mut self.incoming {
+            mail.deliver(&mut self.dendrites, first, store, t);
+        }
+        self.sends.clear();
+        for (local, st) in self.states.iter_mut().enumerate() {
+            let cfg = &board.cores[first + local];
+            st.spiking_phase(cfg, store, &mut self.dendrites[local], t);
+            self.sends.extend(st.fired.iter().map(|&cx| (local as u32, cx as u32)));
+        }
+        // Every spike of the shard in one pass, so that the routes and
+        // synapse lists of spikes further on, scattered over the tables, can
+        // be fetched while this one is sent: the compartment's route range
+        // 3·AHEAD spikes on, its routes 2·AHEAD on, their synapses AHEAD on.
+        let routes = |c: u32| &board.cores[first + c as usize].routes;
+        let sends = &self.sends;
+        for (i, &(c, cx)) in sends.iter().enumerate() {
+            if let Some(&(c, cx)) = sends.get(i + 3 * AHEAD) {
+                routes(c).prefetch_range(cx as usize);
+            }
+            if let Some(&(c, cx)) = sends.get(i + 2 * AHEAD) {
+                let out = routes(c).out(cx as usize);
+                prefetch(out.as_ptr());
+                prefetch(out.as_ptr_range().end);
+            }
+            if let Some(&(c, cx)) = sends.get(i + AHEAD) {
+                for r in routes(c).out(cx as usize) {
+                    prefetch(r.synapses(store).as_ptr());
+                }
+            }
+            for &r in routes(c).out(cx as usize) {
+                // Shards are runs of cores: one compare tells ours from theirs.
+                match self.dendrites.get_mut((r.core as usize).wrapping_sub(first)) {
+                    Some(d) => d.queue(r.synapses(store), t + 1),
+                    None => self.outgoing[owner[r.core as usize] as usize].post(r, store),
+                }
+            }
+        }
+    }
+}
+
+/// The send loop's prefetch distance, in spikes.
+const AHEAD: usize = 4;
+
+/// Asks the CPU to bring `p`'s cache line in; a no-op where there is no
+/// prefetch instruction.
+#[inline(always)]
+pub(crate) fn prefetch<T>(p: *const T) {
+    // SAFETY: SSE is part of x86_64, and a prefetch is only a hint: it
+    // never faults and never reads memory into the program, whatever `p` is.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// Every core's state, split into shards.
+#[derive(Debug)]
+pub struct Cores {
+    shards: Vec<Shard>,
+    /// Per core, its shard.
+    owner: Vec<u16>,
+}
+
+impl Cores {
+    /// Zero state for every core of `image`, in one shard.
+    pub fn new(image: &Image) -> Self {
+        let shard = Shard {
+            first: 0,
+            states: image.cores.iter().map(CoreState::new).collect(),
+            dendrites: image.cores.iter().map(Dendrites::new).collect(),
+            outgoing: vec![Mailbox::default()],
+            incoming: vec![Mailbox::default()],
+            sends: Vec::new(),
+        };
+        Cores { shards: vec![shard], owner: vec![0; image.cores.len()] }
+    }
+
+    /// Cores on the board.
+    pub fn len(&self) -> usize {
+        self.owner.len()
+    }
+
+    /// Whether the board has no cores.
+    pub fn is_empty(&self) -> bool {
+        self.owner.is_empty()
+    }
+
+    /// Splits the cores into up to `n` shards of about equal compartment
+    /// count. Mail in flight is delivered first, as the next step would.
+    pub fn reshard(&mut self, board: &Board, n: usize, time: u32) {
+        for shard in &mut self.shards {
+            let first = shard.first;
+            for mail in &mut shard.incoming {
+                mail.deliver(&mut shard.dendrites, first, &board.synapses, time + 1);
+            }
+        }
+        let (mut states, mut dendrites) = (Vec::new(), Vec::new());
+        for shard in self.shards.drain(..) {
+            states.extend(shard.states);
+            dendrites.extend(shard.dendrites);
+        }
+        let bounds = split(&board.cores, n);
+        let k = bounds.len() - 1;
+        for w in bounds.windows(2).rev() {
+            self.shards.push(Shard {
+                first: w[0],
+                states: states.drain(w[0]..).collect(),
+                dendrites: dendrites.drain(w[0]..).collect(),
+                outgoing: (0..k).map(|_| Mailbox::default()).collect(),
+                incoming: (0..k).map(|_| Mailbox::default()).collect(),
+                sends: Vec::new(),
+            });
+        }
+        self.shards.reverse();
+        for (s, w) in bounds.windows(2).enumerate() {
+            self.owner[w[0]..w[1]].fill(s as u16);
+        }
+    }
+
+    /// The shards, for the threads that step them, and the core-to-shard map.
+    pub fn shards_mut(&mut self) -> (&mut [Shard], &[u16]) {
+        (&mut self.shards, &self.owner)
+    }
+
+    /// Barrier: each shard's mail for another becomes that one's input.
+    pub fn exchange(&mut self) {
+        let k = self.shards.len();
+        for from in 0..k {
+            for to in 0..k {
+                if from != to {
+                    let mail = std::mem::take(&mut self.shards[from].outgoing[to]);
+                    // The receiver emptied last step's mail, so the sender
+                    // gets its capacity back.
+                    let emptied = std::mem::replace(&mut self.shards[to].incoming[from], mail);
+                    self.shards[from].outgoing[to] = emptied;
+                }
+            }
+        }
+    }
+
+    fn at(&self, core: usize) -> (usize, usize) {
+        let s = self.owner[core] as usize;
+        (s, core - self.shards[s].first)
+    }
+
+    /// Core `core`'s state.
+    pub fn state(&self, core: usize) -> &CoreState {
+        let (s, i) = self.at(core);
+        &self.shards[s].states[i]
+    }
+
+    /// Core `core`'s state, to change between steps.
+    pub fn state_mut(&mut self, core: usize) -> &mut CoreState {
+        let (s, i) = self.at(core);
+        &mut self.shards[s].states[i]
+    }
+
+    /// Bytes of state: compartments, accumulators, queues and mail.
+    pub fn bytes(&self) -> usize {
+        let mail = |m: &Mailbox| {
+            m.routes.capacity() * std::mem::size_of::<Route>()
+                + m.synapses.capacity() * std::mem::size_of::<(u32, SynapseEntry)>()
+        };
+        self.shards
+            .iter()
+            .map(|s| {
+                s.states.iter().map(CoreState::bytes).sum::<usize>()
+                    + s.dendrites.iter().map(Dendrites::bytes).sum::<usize>()
+                    + s.outgoing.iter().chain(&s.incoming).map(mail).sum::<usize>()
+                    + s.sends.capacity() * 8
+            })
+            .sum::<usize>()
+            + self.owner.capacity() * 2
+    }
+
+    /// Every core's state, in board order.
+    pub fn states(&self) -> impl Iterator<Item = &CoreState> + '_ {
+        self.shards.iter().flat_map(|s| &s.states)
+    }
+}
+
+/// Start index of each of up to `n` runs of cores with about equal
+/// compartment counts, then the core count.
+fn split(cfgs: &[CoreConfig], n: usize) -> Vec<usize> {
+    let total: usize = cfgs.iter().map(|c| c.n_cx).sum();
+    let mut bounds = vec![0];
+    let mut acc = 0;
+    for (i, c) in cfgs.iter().enumerate() {
+        acc += c.n_cx;
+        if bounds.len() < n && acc * n >= total * bounds.len() && i + 1 < cfgs.len() {
+            bounds.push(i + 1);
+        }
+    }
+    bounds.push(cfgs.len());
+    bounds
+}
