@@ -417,6 +417,12 @@ impl Chip {
         self.channels.read(name, ChannelDir::ToHost)
     }
 
+    /// Like [`Chip::read_channel`], into `msg` and reusing its buffer;
+    /// says whether there was a message.
+    pub fn read_channel_into(&mut self, name: &str, msg: &mut Vec<u32>) -> Result<bool, ChannelError> {
+        self.channels.read_into(name, ChannelDir::ToHost, msg)
+    }
+
     /// The image's bias ports.
     pub fn bias_ports(&self) -> &[Symbol] {
         &self.image.bias_ports

@@ -91,19 +91,27 @@ pub enum SnipError {
     BadMessage(String),
 }
 
+/// One channel's messages, and emptied message buffers kept for reuse so
+/// that a steady stream of messages allocates nothing.
+#[derive(Debug, Clone, Default)]
+struct Fifo {
+    queue: VecDeque<Vec<u32>>,
+    spare: Vec<Vec<u32>>,
+}
+
 /// The named FIFOs of one chip.
 #[derive(Debug, Clone, Default)]
 pub struct Channels {
-    list: Vec<(ChannelSpec, VecDeque<Vec<u32>>)>,
+    list: Vec<(ChannelSpec, Fifo)>,
 }
 
 impl Channels {
     /// Channels as the image declares them, all empty.
     pub fn new(specs: &[ChannelSpec]) -> Self {
-        Self { list: specs.iter().map(|s| (s.clone(), VecDeque::new())).collect() }
+        Self { list: specs.iter().map(|s| (s.clone(), Fifo::default())).collect() }
     }
 
-    fn find(&mut self, name: &str) -> Result<&mut (ChannelSpec, VecDeque<Vec<u32>>), ChannelError> {
+    fn find(&mut self, name: &str) -> Result<&mut (ChannelSpec, Fifo), ChannelError> {
         self.list.iter_mut().find(|(s, _)| s.name == name).ok_or_else(|| ChannelError::Unknown(name.into()))
     }
 
@@ -121,26 +129,41 @@ impl Channels {
         if msg.len() > spec.message_words as usize {
             return Err(ChannelError::TooLong { name: name.into(), words: msg.len(), max: spec.message_words });
         }
-        if q.len() >= spec.slack as usize {
+        if q.queue.len() >= spec.slack as usize {
             return Err(ChannelError::Full { name: name.into(), slack: spec.slack });
         }
-        q.push_back(msg.to_vec());
+        let mut buf = q.spare.pop().unwrap_or_default();
+        buf.clear();
+        buf.extend_from_slice(msg);
+        q.queue.push_back(buf);
         Ok(())
     }
 
     /// Takes the oldest message; `to` is the reader's side (the direction it reads).
     pub fn read(&mut self, name: &str, to: ChannelDir) -> Result<Option<Vec<u32>>, ChannelError> {
+        let mut msg = Vec::new();
+        Ok(self.read_into(name, to, &mut msg)?.then_some(msg))
+    }
+
+    /// Moves the oldest message into `msg` (whose old buffer the channel
+    /// keeps for a later message) and says whether there was one.
+    pub fn read_into(&mut self, name: &str, to: ChannelDir, msg: &mut Vec<u32>) -> Result<bool, ChannelError> {
         let (spec, q) = self.find(name)?;
         if spec.dir != to {
             return Err(ChannelError::WrongDirection { name: name.into(), dir: spec.dir, op: "read" });
         }
-        Ok(q.pop_front())
+        let Some(next) = q.queue.pop_front() else { return Ok(false) };
+        let old = std::mem::replace(msg, next);
+        if q.spare.len() < spec.slack as usize {
+            q.spare.push(old);
+        }
+        Ok(true)
     }
 
     /// Empties every channel.
     pub fn clear(&mut self) {
         for (_, q) in &mut self.list {
-            q.clear();
+            q.spare.extend(q.queue.drain(..));
         }
     }
 }
@@ -215,12 +238,19 @@ impl SnipCtx<'_> {
 
     /// Takes the oldest message from a host → chip channel.
     pub fn read_channel(&mut self, name: &str) -> Result<Option<Vec<u32>>, SnipError> {
-        let msg = self.channels.read(name, ChannelDir::ToChip)?;
-        if let Some(m) = &msg {
+        let mut msg = Vec::new();
+        Ok(self.read_channel_into(name, &mut msg)?.then_some(msg))
+    }
+
+    /// Moves the oldest message from a host → chip channel into `msg`
+    /// (reusing buffers, so it allocates nothing); says whether there was one.
+    pub fn read_channel_into(&mut self, name: &str, msg: &mut Vec<u32>) -> Result<bool, SnipError> {
+        let got = self.channels.read_into(name, ChannelDir::ToChip, msg)?;
+        if got {
             self.counts.channel_messages += 1;
-            self.counts.channel_words += m.len() as u32;
+            self.counts.channel_words += msg.len() as u32;
         }
-        Ok(msg)
+        Ok(got)
     }
 
     /// Appends a message to a chip → host channel.
@@ -311,11 +341,10 @@ impl Default for SnipRegistry {
     }
 }
 
-/// A decoded `io.bias` message.
+/// The header of a decoded `io.bias` message.
 struct BiasFrame {
     seq: u32,
     n_steps: u32,
-    entries: Vec<(CxAddr, BiasMant, BiasExp)>,
 }
 
 /// The control loop's I/O SNIP (paper Fig. "control loop"): at [`Phase::Mgmt`]
@@ -331,6 +360,10 @@ struct BiasFrame {
 #[derive(Debug, Default)]
 pub struct IoSnip {
     pending: Option<(u32, u32)>,
+    // Buffers kept from frame to frame, so that a frame allocates nothing.
+    msg: Vec<u32>,
+    entries: Vec<(CxAddr, BiasMant, BiasExp)>,
+    report: Vec<u32>,
 }
 
 impl IoSnip {
@@ -341,7 +374,8 @@ impl IoSnip {
     /// Chip → host channel.
     pub const SPIKE_CHANNEL: &'static str = "io.spikes";
 
-    fn parse(msg: &[u32]) -> Result<BiasFrame, SnipError> {
+    /// Decodes `msg` into its header and `out`'s entries.
+    fn parse(msg: &[u32], out: &mut Vec<(CxAddr, BiasMant, BiasExp)>) -> Result<BiasFrame, SnipError> {
         let bad = |r: String| SnipError::BadMessage(r);
         let [seq, n_steps, n, rest @ ..] = msg else {
             return Err(bad(format!("bias frame of {} words has no header", msg.len())));
@@ -352,7 +386,7 @@ impl IoSnip {
         if *n_steps == 0 {
             return Err(bad("bias frame asks for 0 steps".into()));
         }
-        let mut out = Vec::with_capacity(*n as usize);
+        out.clear();
         for (i, e) in rest.chunks_exact(3).enumerate() {
             let cx = CxAddr::from_word(e[0])
                 .ok_or_else(|| bad(format!("entry {i}: {:#x} is not a compartment address", e[0])))?;
@@ -366,7 +400,7 @@ impl IoSnip {
                 .ok_or_else(|| bad(format!("entry {i}: bias exponent {} is outside 0..=7", e[2])))?;
             out.push((cx, mant, exp));
         }
-        Ok(BiasFrame { seq: *seq, n_steps: *n_steps, entries: out })
+        Ok(BiasFrame { seq: *seq, n_steps: *n_steps })
     }
 }
 
@@ -381,12 +415,12 @@ impl Snip for IoSnip {
 
     fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError> {
         if self.pending.is_none() {
-            if let Some(msg) = ctx.read_channel(Self::BIAS_CHANNEL)? {
-                let BiasFrame { seq, n_steps, entries } = Self::parse(&msg)?;
-                for &(cx, _, _) in &entries {
+            if ctx.read_channel_into(Self::BIAS_CHANNEL, &mut self.msg)? {
+                let BiasFrame { seq, n_steps } = Self::parse(&self.msg, &mut self.entries)?;
+                for &(cx, _, _) in &self.entries {
                     ctx.locate(cx)?; // all or nothing: check every address first
                 }
-                for (cx, mant, exp) in entries {
+                for &(cx, mant, exp) in &self.entries {
                     ctx.set_bias(cx, mant, exp)?;
                 }
                 self.pending = Some((seq, n_steps));
@@ -397,13 +431,15 @@ impl Snip for IoSnip {
                 self.pending = Some((seq, left - 1));
             } else {
                 self.pending = None;
-                let probes: Vec<CxAddr> = ctx.spike_probes().iter().map(|s| s.cx).collect();
-                let mut out = Vec::with_capacity(3 + probes.len());
-                out.extend([seq, ctx.time_step(), probes.len() as u32]);
-                for cx in probes {
+                let probes = ctx.spike_probes().len();
+                let out = &mut self.report;
+                out.clear();
+                out.extend([seq, ctx.time_step(), probes as u32]);
+                for k in 0..probes {
+                    let cx = ctx.spike_probes()[k].cx;
                     out.push(ctx.take_spike_count(cx)?);
                 }
-                ctx.write_channel(Self::SPIKE_CHANNEL, &out)?;
+                ctx.write_channel(Self::SPIKE_CHANNEL, out)?;
             }
         }
         Ok(())

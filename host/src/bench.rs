@@ -117,6 +117,18 @@ pub fn bench(
         }
     }
     let link_rt = percentiles(times);
+    // The chip's own share: the same frames through the embedded link.
+    let (_, mut emb) = embedded_jaco()?;
+    let mut times = Vec::with_capacity(round_trips);
+    for i in 0..(round_trips + round_trips / 10) {
+        let frame = BiasFrame::new(i as u32, 1, &entries);
+        let t = Instant::now();
+        emb.exchange(&frame)?;
+        if i >= round_trips / 10 {
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    let chip_rt = percentiles(times);
     // The floor: a bare iceoryx2 ping-pong of the same frames against an
     // echo process, no chip and no checks behind it.
     let echo_board = format!("{board}-echo");
@@ -134,6 +146,13 @@ pub fn bench(
             measure: "link_over_ping_pong".into(),
             median: link_rt.0 / ping_rt.0,
             p99: Some(link_rt.1 / ping_rt.1),
+            n: link_rt.2,
+        },
+        BenchLine { measure: "embedded_frame_us".into(), median: chip_rt.0, p99: Some(chip_rt.1), n: chip_rt.2 },
+        BenchLine {
+            measure: "link_over_ping_pong_plus_chip".into(),
+            median: link_rt.0 / (ping_rt.0 + chip_rt.0),
+            p99: Some(link_rt.1 / (ping_rt.1 + chip_rt.1)),
             n: link_rt.2,
         },
     ];

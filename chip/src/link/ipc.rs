@@ -102,6 +102,7 @@ pub fn serve(
         c.set_timing(costs);
     }
     let mut errors = 0u32;
+    let mut buffers = super::FrameBuffers::default();
     let mut stats = ServeStats::default();
     let (mut last_frame, mut last_cleanup, mut last_control) = (Instant::now(), Instant::now(), Instant::now());
     eprintln!("chipemu serve: serving board '{board}'");
@@ -127,13 +128,13 @@ pub fn serve(
         let mut busy = false;
         while let Some(sample) = frames_in.receive().map_err(iox("receiving a frame"))? {
             busy = true;
-            let frame = *sample;
+            let frame: &BiasFrame = &sample;
             let reply = match &mut chip {
                 None => {
                     errors += 1;
                     SpikeFrame::refused(frame.seq, super::frame::FrameError::NoImage, errors)
                 }
-                Some(c) => match serve_frame(c, &frame, &mut errors) {
+                Some(c) => match serve_frame(c, frame, &mut errors, &mut buffers) {
                     Ok(r) => r,
                     Err(LinkError::Refused(e)) => {
                         stats.refused += 1;

@@ -48,6 +48,15 @@ pub trait Link {
 pub struct EmbeddedLink {
     chip: Chip,
     errors: u32,
+    buffers: FrameBuffers,
+}
+
+/// The channel messages of one frame, kept from frame to frame so that the
+/// frame path allocates nothing.
+#[derive(Debug, Default)]
+pub struct FrameBuffers {
+    bias: Vec<u32>,
+    report: Vec<u32>,
 }
 
 impl EmbeddedLink {
@@ -55,7 +64,7 @@ impl EmbeddedLink {
     /// most [`MAX_PROBES`] compartments.
     pub fn new(chip: Chip) -> Result<Self, LinkError> {
         check_image(chip.image())?;
-        Ok(EmbeddedLink { chip, errors: 0 })
+        Ok(EmbeddedLink { chip, errors: 0, buffers: FrameBuffers::default() })
     }
 
     /// Turns the cost model on or off for the frames' latency and energy.
@@ -103,7 +112,12 @@ fn entries_fit(chip: &Chip) -> usize {
 
 /// Runs one frame on `chip` through the I/O SNIP: the shared chip side of
 /// every transport. A refused frame changes nothing on the chip.
-pub fn serve_frame(chip: &mut Chip, frame: &BiasFrame, errors: &mut u32) -> Result<SpikeFrame, LinkError> {
+pub fn serve_frame(
+    chip: &mut Chip,
+    frame: &BiasFrame,
+    errors: &mut u32,
+    buffers: &mut FrameBuffers,
+) -> Result<SpikeFrame, LinkError> {
     let checked = check(frame, |cx| chip.v(cx).is_ok()).and_then(|()| {
         if frame.len as usize > entries_fit(chip) {
             Err(FrameError::Length(frame.len))
@@ -116,13 +130,14 @@ pub fn serve_frame(chip: &mut Chip, frame: &BiasFrame, errors: &mut u32) -> Resu
         return Err(LinkError::Refused(e));
     }
     let mut reply = SpikeFrame::reply(frame.seq);
-    let mut msg = Vec::with_capacity(3 + 3 * frame.len as usize);
+    let msg = &mut buffers.bias;
+    msg.clear();
     msg.extend([frame.seq, frame.steps, frame.len]);
     for e in &frame.entries[..frame.len as usize] {
         msg.extend([e.cx, e.mant as u32, e.exp]);
     }
     let channel = |e: ChannelError| LinkError::Image(e.to_string());
-    chip.write_channel(IoSnip::BIAS_CHANNEL, &msg).map_err(channel)?;
+    chip.write_channel(IoSnip::BIAS_CHANNEL, msg).map_err(channel)?;
     let (mut latency_ps, mut energy_fj) = (0, 0);
     for _ in 0..frame.steps {
         chip.step()?;
@@ -131,10 +146,10 @@ pub fn serve_frame(chip: &mut Chip, frame: &BiasFrame, errors: &mut u32) -> Resu
             energy_fj += t.total_fj;
         }
     }
-    let report = chip
-        .read_channel(IoSnip::SPIKE_CHANNEL)
-        .map_err(channel)?
-        .ok_or_else(|| LinkError::Image("the I/O SNIP wrote no report".into()))?;
+    let report = &mut buffers.report;
+    if !chip.read_channel_into(IoSnip::SPIKE_CHANNEL, report).map_err(channel)? {
+        return Err(LinkError::Image("the I/O SNIP wrote no report".into()));
+    }
     let counts = &report[3..];
     reply.time_step = chip.time();
     reply.errors = *errors;
@@ -147,7 +162,7 @@ pub fn serve_frame(chip: &mut Chip, frame: &BiasFrame, errors: &mut u32) -> Resu
 
 impl Link for EmbeddedLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
-        serve_frame(&mut self.chip, frame, &mut self.errors)
+        serve_frame(&mut self.chip, frame, &mut self.errors, &mut self.buffers)
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
