@@ -414,17 +414,15 @@ impl Snip for IoSnip {
     }
 
     fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError> {
-        if self.pending.is_none() {
-            if ctx.read_channel_into(Self::BIAS_CHANNEL, &mut self.msg)? {
-                let BiasFrame { seq, n_steps } = Self::parse(&self.msg, &mut self.entries)?;
-                for &(cx, _, _) in &self.entries {
-                    ctx.locate(cx)?; // all or nothing: check every address first
-                }
-                for &(cx, mant, exp) in &self.entries {
-                    ctx.set_bias(cx, mant, exp)?;
-                }
-                self.pending = Some((seq, n_steps));
+        if self.pending.is_none() && ctx.read_channel_into(Self::BIAS_CHANNEL, &mut self.msg)? {
+            let BiasFrame { seq, n_steps } = Self::parse(&self.msg, &mut self.entries)?;
+            for &(cx, _, _) in &self.entries {
+                ctx.locate(cx)?; // all or nothing: check every address first
             }
+            for &(cx, mant, exp) in &self.entries {
+                ctx.set_bias(cx, mant, exp)?;
+            }
+            self.pending = Some((seq, n_steps));
         }
         if let Some((seq, left)) = self.pending {
             if left > 1 {
