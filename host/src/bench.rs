@@ -107,28 +107,22 @@ pub fn bench(
         .iter()
         .map(|p| chip::link::frame::BiasEntry { cx: p.cx.to_word(), mant: 100, exp: 0 })
         .collect();
-    let mut times = Vec::with_capacity(round_trips);
-    for i in 0..(round_trips + round_trips / 10) {
-        let frame = BiasFrame::new(i as u32, 1, &entries);
-        let t = Instant::now();
-        link.exchange(&frame)?;
-        if i >= round_trips / 10 {
-            times.push(t.elapsed().as_secs_f64() * 1e6);
+    // Round trips of the frame over `link`, after a tenth as many to warm up.
+    let time = |link: &mut dyn Link| -> Result<(f64, f64, u64), HostError> {
+        let mut times = Vec::with_capacity(round_trips);
+        for i in 0..(round_trips + round_trips / 10) {
+            let frame = BiasFrame::new(i as u32, 1, &entries);
+            let t = Instant::now();
+            link.exchange(&frame)?;
+            if i >= round_trips / 10 {
+                times.push(t.elapsed().as_secs_f64() * 1e6);
+            }
         }
-    }
-    let link_rt = percentiles(times);
+        Ok(percentiles(times))
+    };
+    let link_rt = time(&mut link)?;
     // The chip's own share: the same frames through the embedded link.
-    let (_, mut emb) = embedded_jaco()?;
-    let mut times = Vec::with_capacity(round_trips);
-    for i in 0..(round_trips + round_trips / 10) {
-        let frame = BiasFrame::new(i as u32, 1, &entries);
-        let t = Instant::now();
-        emb.exchange(&frame)?;
-        if i >= round_trips / 10 {
-            times.push(t.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    let chip_rt = percentiles(times);
+    let chip_rt = time(&mut embedded_jaco()?.1)?;
     // The floor: a bare iceoryx2 ping-pong of the same frames against an
     // echo process, no chip and no checks behind it.
     let echo_board = format!("{board}-echo");
