@@ -98,6 +98,13 @@ impl Route {
     pub fn synapses(self, store: &[SynapseEntry]) -> &[SynapseEntry] {
         self.list.synapses(store)
     }
+
+    /// Starts fetching the axon's list (without reading its length, which
+    /// would wait for the very line being fetched).
+    #[inline(always)]
+    pub fn prefetch(self, store: &[SynapseEntry]) {
+        crate::shard::prefetch(store.as_ptr().wrapping_add(self.list.start as usize));
+    }
 }
 
 /// One core's routes.

@@ -38,7 +38,7 @@ impl Mailbox {
     fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, store: &[SynapseEntry], t: u32) {
         for (i, r) in self.routes.iter().enumerate() {
             if let Some(ahead) = self.routes.get(i + 4 * AHEAD) {
-                prefetch(ahead.synapses(store).as_ptr());
+                ahead.prefetch(store);
             }
             dendrites[r.core as usize - first].queue(r.synapses(store), t);
         }
@@ -96,7 +96,7 @@ impl Shard {
             }
             if let Some(&(c, cx)) = sends.get(i + AHEAD) {
                 for r in routes(c).out(cx as usize) {
-                    prefetch(r.synapses(store).as_ptr());
+                    r.prefetch(store);
                 }
             }
             for &r in routes(c).out(cx as usize) {
