@@ -13,5 +13,6 @@ pub mod replay_cli;
 pub mod results;
 pub mod run;
 pub mod snn_cpu;
+pub mod suite;
 pub mod targets;
 pub mod tune;

@@ -188,7 +188,7 @@ pub enum Actuation<const N: usize> {
     Torque(#[serde(with = "serde_arrays")] [f64; N]),
 }
 
-mod serde_arrays {
+pub(crate) mod serde_arrays {
     pub fn serialize<S: serde::Serializer, const N: usize>(a: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
         serde::Serialize::serialize(&a[..], s)
     }

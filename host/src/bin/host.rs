@@ -3,7 +3,7 @@
 //!
 //! Exit codes: 0 ok, 2 bad input or a failed run.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -144,6 +144,45 @@ enum Experiment {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// The movement suite: seeded single-joint steps (0.05–1.5 rad, both
+    /// signs, every joint) and end-effector reaches, each followed by a
+    /// 5 s hold, under every controller on the same window. Writes
+    /// OUT/suite.json (every movement, and median / 90th percentile / worst
+    /// per metric and controller) and OUT/speed_profiles.png.
+    Suite {
+        /// The arm.
+        #[arg(long, value_enum, default_value_t = ArmName::Jaco)]
+        arm: ArmName,
+        /// Only this controller (repeatable; default: all four).
+        #[arg(long = "controller", value_enum)]
+        controllers: Vec<Controller>,
+        /// Which movements: the tuning set, or the held-out set no search sees.
+        #[arg(long, value_enum, default_value_t = SplitName::HeldOut)]
+        split: SplitName,
+        /// Single-joint steps per joint.
+        #[arg(long, default_value_t = 2)]
+        steps_per_joint: usize,
+        /// End-effector reaches.
+        #[arg(long, default_value_t = 6)]
+        reaches: usize,
+        /// A controllers file in place of the shipped host/controllers.toml.
+        #[arg(long = "controllers")]
+        controllers_file: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/suite")]
+        out: PathBuf,
+        /// Print the summary as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SplitName {
+    /// Movements a parameter search may use.
+    Tune,
+    /// Movements no search sees.
+    HeldOut,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -405,6 +444,49 @@ fn controllers(path: Option<PathBuf>) -> Result<host::config::Controllers> {
 
 fn experiment(which: Experiment) -> Result<()> {
     match which {
+        Experiment::Suite {
+            arm,
+            controllers: chosen,
+            split,
+            steps_per_joint,
+            reaches,
+            controllers_file,
+            out,
+            json,
+        } => {
+            if steps_per_joint > 20 || reaches > 100 || steps_per_joint + reaches == 0 {
+                bail!("--steps-per-joint must be in 0..=20 and --reaches in 0..=100, not both 0");
+            }
+            let all = [Controller::PidJoint, Controller::Pid, Controller::SnnCpu, Controller::SnnChip];
+            let kinds: Vec<ControllerKind> = (if chosen.is_empty() { all.to_vec() } else { chosen })
+                .into_iter()
+                .map(|c| match c {
+                    Controller::Pid => ControllerKind::Pid,
+                    Controller::PidJoint => ControllerKind::JointPid,
+                    Controller::SnnCpu => ControllerKind::SnnCpu(Default::default()),
+                    Controller::SnnChip => ControllerKind::SnnChip,
+                })
+                .collect();
+            let bench = host::experiment::Bench::new(controllers(controllers_file)?)?;
+            let arm = match arm {
+                ArmName::Jaco => host::suite::Arm::Jaco,
+                ArmName::Reacher => host::suite::Arm::Reacher,
+            };
+            let split = match split {
+                SplitName::Tune => host::suite::Split::Tune,
+                SplitName::HeldOut => host::suite::Split::HeldOut,
+            };
+            let size = host::suite::Size { steps_per_joint, reaches };
+            let result = host::suite::run(&bench, arm, split, size, &kinds, &out, &mut |m| eprintln!("host: {m}"))?;
+            let mut stdout = std::io::stdout().lock();
+            if json {
+                writeln!(stdout, "{}", serde_json::to_string(&result.summary)?)?;
+            } else {
+                host::suite::print_summary(&mut stdout, &result)?;
+            }
+            eprintln!("host: wrote {}", out.join("suite.json").display());
+            Ok(())
+        }
         Experiment::Paper { out, doc, no_doc, controllers: file } => {
             let started = std::time::Instant::now();
             let bench = host::experiment::Bench::new(controllers(file)?)?;

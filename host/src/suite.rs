@@ -1,0 +1,600 @@
+//! The movement suite: seeded sets of movements for either arm, split into
+//! a tuning set and a disjoint held-out set, run through the same closed
+//! loop as `host run`, with metrics that judge a movement and the rest
+//! after it, not only the tuning loss's terms.
+//!
+//! Every movement starts from the arm's start pose and is followed by a
+//! hold of [`HOLD_S`] at the target. The metrics of one movement are
+//! computed on the same window for every controller.
+
+use std::path::Path;
+
+use chip::networks::SplitMix;
+use serde::Serialize;
+
+use crate::experiment::Bench;
+use crate::metrics::{distance, smoothness, step_response};
+use crate::run::{ControllerKind, HostError, Schedule, Trajectory};
+use crate::targets::{jaco_ik, reacher_ik, reacher_random_point, unit};
+
+/// Seconds given to the movement itself.
+pub const MOVE_S: f64 = 3.0;
+/// Seconds at rest after it, over which rest motion is measured.
+pub const HOLD_S: f64 = 5.0;
+/// The low-pass filter applied to the end-effector path before jerk is
+/// measured: a zero-phase Gaussian of this standard deviation, s (about a
+/// 16 Hz cut-off). Differentiating a sampled path three times multiplies
+/// its sample-to-sample noise by 1/dt³: at a 1 ms plant step the motor
+/// spikes' torque impulses alone give jerks of thousands of m/s³ that no
+/// arm or observer would call jerky, and which flip sign with the sampling.
+/// Human-movement studies filter at 5–20 Hz for the same reason.
+pub const JERK_FILTER_SIGMA_S: f64 = 0.010;
+/// Single-joint step sizes, rad.
+pub const STEP_RANGE_RAD: (f64, f64) = (0.05, 1.5);
+
+/// Which half of the suite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Split {
+    /// Movements a parameter search may use.
+    Tune,
+    /// Movements no search sees; the numbers to report.
+    HeldOut,
+}
+
+impl Split {
+    /// The seed the split's movements are drawn from.
+    pub fn seed(self) -> u64 {
+        match self {
+            Split::Tune => 0x7u64 << 32 | 1,
+            Split::HeldOut => 0x4e1d_u64 << 32 | 2,
+        }
+    }
+}
+
+/// One movement of the suite.
+#[derive(Debug, Clone, Serialize)]
+pub struct Movement<const N: usize> {
+    /// A name that says what it is, e.g. `step j2 -0.73` or `reach 4`.
+    pub name: String,
+    /// The joint a step moves (None for a reach).
+    pub joint: Option<usize>,
+    /// The joint target, rad.
+    #[serde(with = "crate::run::serde_arrays")]
+    pub target: [f64; N],
+}
+
+/// Steps per joint and reaches in each split.
+#[derive(Debug, Clone, Copy)]
+pub struct Size {
+    /// Single-joint steps per joint (half of each sign, rounded up positive).
+    pub steps_per_joint: usize,
+    /// End-effector reaches.
+    pub reaches: usize,
+}
+
+fn steps<const N: usize>(rng: &mut SplitMix, start: [f64; N], per_joint: usize) -> Vec<Movement<N>> {
+    let mut out = Vec::new();
+    for j in 0..N {
+        for k in 0..per_joint {
+            let (lo, hi) = STEP_RANGE_RAD;
+            let size = lo + (hi - lo) * (0.5 + 0.5 * unit(rng));
+            let delta = if k % 2 == 0 { size } else { -size };
+            let mut target = start;
+            target[j] += delta;
+            out.push(Movement { name: format!("step j{} {delta:+.3}", j + 1), joint: Some(j), target });
+        }
+    }
+    out
+}
+
+/// Jaco2's movements of `split`.
+pub fn jaco_movements(split: Split, size: Size) -> Result<Vec<Movement<6>>, HostError> {
+    let start = plant::arms::JACO_START;
+    let mut rng = SplitMix(split.seed());
+    let mut out = steps(&mut rng, start, size.steps_per_joint);
+    let arm = plant::arms::jaco2();
+    for k in 0..size.reaches {
+        // A point the arm reaches with every joint within ±0.6 rad of the
+        // start pose, solved back through the IK as a user's target would be.
+        let pose: [f64; 6] = std::array::from_fn(|j| start[j] + 0.6 * unit(&mut rng));
+        let x = arm.ee_pos(&pose.into());
+        let target = jaco_ik([x.x, x.y, x.z], start)?;
+        out.push(Movement { name: format!("reach {}", k + 1), joint: None, target });
+    }
+    Ok(out)
+}
+
+/// Reacher's movements of `split`.
+pub fn reacher_movements(split: Split, size: Size) -> Result<Vec<Movement<2>>, HostError> {
+    let mut rng = SplitMix(split.seed());
+    let mut out = steps(&mut rng, [0.0, 0.0], size.steps_per_joint);
+    for k in 0..size.reaches {
+        let target = reacher_ik(reacher_random_point(&mut rng))?;
+        out.push(Movement { name: format!("reach {}", k + 1), joint: None, target });
+    }
+    Ok(out)
+}
+
+/// What one controller did on one movement.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// The movement.
+    pub movement: String,
+    /// The controller.
+    pub controller: String,
+    /// Step size of the moved joint, rad (a reach: its largest joint change).
+    pub amplitude_rad: f64,
+    /// End-effector distance from start to goal, m.
+    pub distance_m: f64,
+    /// Overshoot of the moved joint (a reach: of the end effector's approach), %.
+    pub overshoot_pct: f64,
+    /// Rise time 10–90 %, s.
+    pub rise_s: Option<f64>,
+    /// Settling time, 2 % band, s (None: not settled within the movement and hold).
+    pub settling_2pct_s: Option<f64>,
+    /// Settling time in the paper's 20 % band, s.
+    pub settling_20pct_s: Option<f64>,
+    /// Final error of the moved joint (a reach: the largest joint error), rad.
+    pub final_error_rad: f64,
+    /// Final end-effector distance to the goal, m.
+    pub final_distance_m: f64,
+    /// Peak-to-peak motion of the joint that moves most during the hold, rad.
+    pub rest_joint_pp_rad: f64,
+    /// Peak-to-peak end-effector motion during the hold (largest axis), m.
+    pub rest_ee_pp_m: f64,
+    /// Peak end-effector speed during the hold, m/s.
+    pub rest_peak_speed: f64,
+    /// Motor spikes per second during the hold (spiking controllers).
+    pub rest_spikes_per_s: Option<f64>,
+    /// Peak end-effector speed during the movement, m/s.
+    pub peak_speed: f64,
+    /// Time of peak speed as a fraction of the movement time.
+    pub peak_speed_at: f64,
+    /// R² of the speed profile against a minimum-jerk profile of the same
+    /// distance and duration.
+    pub min_jerk_r2: f64,
+    /// Peak end-effector jerk of the raw path, m/s³.
+    pub peak_jerk_raw: f64,
+    /// Peak end-effector jerk after the low-pass filter, m/s³.
+    pub peak_jerk: f64,
+    /// Integrated squared jerk after the filter, m²/s⁵.
+    pub integrated_squared_jerk: f64,
+    /// Log dimensionless jerk of the filtered speed profile.
+    pub ldlj: f64,
+    /// Spectral arc length of the filtered speed profile.
+    pub sparc: f64,
+    /// The movement time the shape measures use, s: the 2 % settling time of
+    /// the end effector's approach, or the whole movement window.
+    pub movement_time_s: f64,
+}
+
+/// A zero-phase Gaussian low-pass of each coordinate of `x` (σ in samples),
+/// the ends padded with their first and last values.
+pub fn gaussian_filter(x: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
+    if sigma <= 0.0 || x.is_empty() {
+        return x.to_vec();
+    }
+    let half = (4.0 * sigma).ceil() as isize;
+    let kernel: Vec<f64> = (-half..=half).map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp()).collect();
+    let norm: f64 = kernel.iter().sum();
+    let last = x.len() as isize - 1;
+    (0..x.len() as isize)
+        .map(|i| {
+            let mut acc = [0.0; 3];
+            for (k, w) in (-half..=half).zip(&kernel) {
+                let p = x[(i + k).clamp(0, last) as usize];
+                for d in 0..3 {
+                    acc[d] += w * p[d];
+                }
+            }
+            acc.map(|a| a / norm)
+        })
+        .collect()
+}
+
+/// R² of `speed` (sampled every `dt` from the movement's start) against the
+/// minimum-jerk speed profile covering `dist` in `duration`.
+pub fn min_jerk_r2(speed: &[f64], dt: f64, dist: f64, duration: f64) -> f64 {
+    let n = ((duration / dt).round() as usize).min(speed.len());
+    if n < 3 || dist <= 0.0 {
+        return f64::NAN;
+    }
+    let s = &speed[..n];
+    let model = |k: usize| {
+        let tau = k as f64 * dt / duration;
+        dist / duration * 30.0 * tau * tau * (1.0 - tau).powi(2)
+    };
+    let mean = s.iter().sum::<f64>() / n as f64;
+    let ss_res: f64 = s.iter().enumerate().map(|(k, v)| (v - model(k)).powi(2)).sum();
+    let ss_tot: f64 = s.iter().map(|v| (v - mean).powi(2)).sum();
+    1.0 - ss_res / ss_tot
+}
+
+fn pp(values: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if hi >= lo {
+        hi - lo
+    } else {
+        0.0
+    }
+}
+
+/// The metrics of `rec`, a run of `m` from `start` sampled every `dt`.
+pub fn row<const N: usize>(
+    m: &Movement<N>,
+    start: [f64; N],
+    controller: &str,
+    rec: &Trajectory,
+    dt: f64,
+    spiking: bool,
+) -> Row {
+    let hold_from = (MOVE_S / dt).round() as usize;
+    let hold = hold_from.min(rec.t.len())..rec.t.len();
+    let (joint, amplitude) = match m.joint {
+        Some(j) => (j, (m.target[j] - start[j]).abs()),
+        None => {
+            let j = (0..N).max_by(|&a, &b| (m.target[a] - start[a]).abs().total_cmp(&(m.target[b] - start[b]).abs()));
+            let j = j.unwrap_or(0);
+            (j, (m.target[j] - start[j]).abs())
+        }
+    };
+    let y: Vec<f64> = rec.q.iter().map(|q| q[joint]).collect();
+    let (js, jp) = if m.joint.is_some() {
+        (
+            step_response(&rec.t, &y, start[joint], m.target[joint], 0.02),
+            step_response(&rec.t, &y, start[joint], m.target[joint], 0.2),
+        )
+    } else {
+        let d: Vec<f64> = rec.ee.iter().map(|p| distance(p, &rec.ee_goal)).collect();
+        let d0 = d.first().copied().unwrap_or(0.0);
+        (step_response(&rec.t, &d, d0, 0.0, 0.02), step_response(&rec.t, &d, d0, 0.0, 0.2))
+    };
+    let final_error_rad = match (m.joint, rec.q.last()) {
+        (Some(j), Some(q)) => (q[j] - m.target[j]).abs(),
+        (None, Some(q)) => (0..N).map(|j| (q[j] - m.target[j]).abs()).fold(0.0, f64::max),
+        _ => f64::NAN,
+    };
+    let dist = rec.ee.first().map_or(0.0, |p| distance(p, &rec.ee_goal));
+    let d: Vec<f64> = rec.ee.iter().map(|p| distance(p, &rec.ee_goal)).collect();
+    let ee_settle = step_response(&rec.t, &d, dist, 0.0, 0.02).settling_time_s;
+    let movement_time_s = ee_settle.filter(|&s| s > 0.0 && s <= MOVE_S).unwrap_or(MOVE_S);
+    let moving = ((movement_time_s / dt).round() as usize).clamp(2, rec.ee.len().max(2));
+    let filtered = gaussian_filter(&rec.ee, JERK_FILTER_SIGMA_S / dt);
+    let speed: Vec<f64> = filtered.windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
+    let (k_peak, peak_speed) = speed[..(moving - 1).min(speed.len())]
+        .iter()
+        .enumerate()
+        .fold((0, 0.0), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    let smooth = smoothness(&filtered[..moving.min(filtered.len())], dt);
+    let raw = smoothness(&rec.ee[..moving.min(rec.ee.len())], dt);
+    let rest_speed: Vec<f64> = rec.ee[hold.clone()].windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
+    let rest_spikes_per_s = spiking.then(|| {
+        let from = rec.t.get(hold_from).copied().unwrap_or(f64::INFINITY);
+        let n: u64 = rec.spikes.iter().filter(|s| s.0 as f64 * 1e-3 > from).map(|s| s.2 as u64).sum();
+        n as f64 / HOLD_S
+    });
+    Row {
+        movement: m.name.clone(),
+        controller: controller.to_string(),
+        amplitude_rad: amplitude,
+        distance_m: dist,
+        overshoot_pct: js.overshoot_pct,
+        rise_s: js.rise_time_s,
+        settling_2pct_s: js.settling_time_s,
+        settling_20pct_s: jp.settling_time_s,
+        final_error_rad,
+        final_distance_m: d.last().copied().unwrap_or(f64::NAN),
+        rest_joint_pp_rad: (0..N).map(|j| pp(rec.q[hold.clone()].iter().map(|q| q[j]))).fold(0.0, f64::max),
+        rest_ee_pp_m: (0..3).map(|a| pp(rec.ee[hold.clone()].iter().map(|p| p[a]))).fold(0.0, f64::max),
+        rest_peak_speed: rest_speed.iter().copied().fold(0.0, f64::max),
+        rest_spikes_per_s,
+        peak_speed,
+        peak_speed_at: (k_peak as f64 + 0.5) * dt / movement_time_s,
+        min_jerk_r2: min_jerk_r2(&speed, dt, dist, movement_time_s),
+        peak_jerk_raw: raw.peak_jerk,
+        peak_jerk: smooth.peak_jerk,
+        integrated_squared_jerk: smooth.integrated_squared_jerk,
+        ldlj: smooth.ldlj,
+        sparc: smooth.sparc,
+        movement_time_s,
+    }
+}
+
+/// Median, 90th percentile and worst of one metric over a split.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Spread {
+    /// Median.
+    pub median: f64,
+    /// 90th percentile in the metric's bad direction (10th where higher is better).
+    pub p90: f64,
+    /// The worst movement.
+    pub worst: f64,
+    /// Movements the metric applies to (a settling time that never came counts as worst).
+    pub n: usize,
+}
+
+/// Spread of `values`; `higher_is_better` flips which end is bad. `None`
+/// entries (never settled) count as infinitely bad; NaN entries (the
+/// metric does not apply, e.g. the shape of a movement that does not move
+/// the end effector) are left out.
+pub fn spread(values: &[Option<f64>], higher_is_better: bool) -> Spread {
+    let bad = if higher_is_better { f64::NEG_INFINITY } else { f64::INFINITY };
+    let mut v: Vec<f64> = values.iter().filter(|x| !x.is_some_and(f64::is_nan)).map(|x| x.unwrap_or(bad)).collect();
+    v.sort_by(f64::total_cmp);
+    if higher_is_better {
+        v.reverse();
+    }
+    if v.is_empty() {
+        return Spread { median: f64::NAN, p90: f64::NAN, worst: f64::NAN, n: 0 };
+    }
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Spread { median: at(0.5), p90: at(0.9), worst: at(1.0), n: v.len() }
+}
+
+/// The suite's output: every row and, per controller, each metric's spread.
+#[derive(Debug, Clone, Serialize)]
+pub struct SuiteResult {
+    /// The arm.
+    pub arm: String,
+    /// The split.
+    pub split: Split,
+    /// Its seed.
+    pub seed: u64,
+    /// Seconds of movement, then of hold.
+    pub window_s: (f64, f64),
+    /// The jerk filter's σ, s.
+    pub jerk_filter_sigma_s: f64,
+    /// Every (movement, controller).
+    pub rows: Vec<Row>,
+    /// Per controller: metric name → spread over the movements.
+    pub summary: Vec<(String, Vec<(String, Spread)>)>,
+}
+
+/// The metrics summarised, with whether higher is better.
+const SUMMARISED: [(&str, bool); 14] = [
+    ("overshoot_pct", false),
+    ("rise_s", false),
+    ("settling_2pct_s", false),
+    ("settling_20pct_s", false),
+    ("final_error_rad", false),
+    ("final_distance_m", false),
+    ("rest_joint_pp_rad", false),
+    ("rest_ee_pp_m", false),
+    ("rest_spikes_per_s", false),
+    ("peak_speed_at", false),
+    ("min_jerk_r2", true),
+    ("peak_jerk", false),
+    ("integrated_squared_jerk", false),
+    ("sparc", true),
+];
+
+fn field(r: &Row, name: &str) -> Option<f64> {
+    match name {
+        "overshoot_pct" => Some(r.overshoot_pct),
+        "rise_s" => r.rise_s,
+        "settling_2pct_s" => r.settling_2pct_s,
+        "settling_20pct_s" => r.settling_20pct_s,
+        "final_error_rad" => Some(r.final_error_rad),
+        "final_distance_m" => Some(r.final_distance_m),
+        "rest_joint_pp_rad" => Some(r.rest_joint_pp_rad),
+        "rest_ee_pp_m" => Some(r.rest_ee_pp_m),
+        "rest_spikes_per_s" => r.rest_spikes_per_s,
+        "peak_speed_at" => Some((r.peak_speed_at - 0.5).abs()),
+        "min_jerk_r2" => Some(r.min_jerk_r2),
+        "peak_jerk" => Some(r.peak_jerk),
+        "integrated_squared_jerk" => Some(r.integrated_squared_jerk),
+        "sparc" => Some(r.sparc),
+        _ => None,
+    }
+}
+
+/// Summarises `rows` per controller, in `controllers`' order.
+pub fn summarise(rows: &[Row], controllers: &[String]) -> Vec<(String, Vec<(String, Spread)>)> {
+    controllers
+        .iter()
+        .map(|c| {
+            let mine: Vec<&Row> = rows.iter().filter(|r| &r.controller == c).collect();
+            let spreads = SUMMARISED
+                .iter()
+                .filter(|(name, _)| *name != "rest_spikes_per_s" || mine.iter().any(|r| r.rest_spikes_per_s.is_some()))
+                .map(|&(name, up)| {
+                    let v: Vec<Option<f64>> = mine.iter().map(|r| field(r, name)).collect();
+                    let key = if name == "peak_speed_at" { "peak_speed_at_off_centre" } else { name };
+                    (key.to_string(), spread(&v, up))
+                })
+                .collect();
+            (c.clone(), spreads)
+        })
+        .collect()
+}
+
+/// A run shown in the figure, with its title.
+type Example = (String, Trajectory);
+
+/// Runs `movements` under each of `controllers` with `run` (the arm's
+/// closed loop), reporting progress through `note`.
+fn run_all<const N: usize>(
+    movements: &[Movement<N>],
+    controllers: &[ControllerKind],
+    start: [f64; N],
+    dt: f64,
+    run: &dyn Fn(ControllerKind, &Schedule<N>, f64) -> Result<Trajectory, HostError>,
+    note: &mut dyn FnMut(&str),
+) -> Result<(Vec<Row>, Vec<Example>), HostError> {
+    let (mut rows, mut examples) = (Vec::new(), Vec::new());
+    for (i, m) in movements.iter().enumerate() {
+        note(&format!("movement {}/{}: {}", i + 1, movements.len(), m.name));
+        for &c in controllers {
+            let rec = run(c, &vec![(0.0, m.target)], MOVE_S + HOLD_S)?;
+            let spiking = !matches!(c, ControllerKind::Pid | ControllerKind::JointPid);
+            rows.push(row(m, start, &c.name(), &rec, dt, spiking));
+            if i == 0 || m.joint.is_none() && examples.len() < 2 * controllers.len() {
+                examples.push((format!("{} · {}", c.name(), m.name), rec));
+            }
+        }
+    }
+    Ok((rows, examples))
+}
+
+/// Which arm the suite runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arm {
+    /// Kinova Jaco2, 6 joints.
+    Jaco,
+    /// The 2-link Reacher.
+    Reacher,
+}
+
+/// Runs the suite of `arm`'s `split` under `controllers` and writes
+/// OUT/suite.json and OUT/speed_profiles.png.
+pub fn run(
+    bench: &Bench,
+    arm: Arm,
+    split: Split,
+    size: Size,
+    controllers: &[ControllerKind],
+    out: &Path,
+    note: &mut dyn FnMut(&str),
+) -> Result<SuiteResult, HostError> {
+    let (rows, examples, name) = match arm {
+        Arm::Jaco => {
+            let ms = jaco_movements(split, size)?;
+            let run = |c, s: &Schedule<6>, secs| bench.jaco(c, s, secs);
+            let dt = plant::arms::jaco2().timestep;
+            let (r, e) = run_all(&ms, controllers, plant::arms::JACO_START, dt, &run, note)?;
+            (r, e, "jaco")
+        }
+        Arm::Reacher => {
+            let ms = reacher_movements(split, size)?;
+            let run = |c, s: &Schedule<2>, secs| bench.reacher(c, s, secs);
+            let (r, e) = run_all(&ms, controllers, [0.0, 0.0], bench.reacher_dt(), &run, note)?;
+            (r, e, "reacher")
+        }
+    };
+    let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
+    let result = SuiteResult {
+        arm: name.into(),
+        split,
+        seed: split.seed(),
+        window_s: (MOVE_S, HOLD_S),
+        jerk_filter_sigma_s: JERK_FILTER_SIGMA_S,
+        summary: summarise(&rows, &names),
+        rows,
+    };
+    std::fs::create_dir_all(out).map_err(crate::run::io_err(out))?;
+    let path = out.join("suite.json");
+    let text = serde_json::to_string_pretty(&result).map_err(|e| HostError::Target(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(crate::run::io_err(&path))?;
+    speed_figure(&out.join("speed_profiles.png"), &examples)?;
+    Ok(result)
+}
+
+/// The summary as a table: one block per controller, one line per metric.
+pub fn print_summary(out: &mut dyn std::io::Write, r: &SuiteResult) -> std::io::Result<()> {
+    let n = r.rows.iter().map(|x| &x.movement).collect::<std::collections::BTreeSet<_>>().len();
+    writeln!(
+        out,
+        "{} {:?} split (seed {:#x}): {n} movements, {} s + {} s hold; jerk after a {} ms Gaussian",
+        r.arm,
+        r.split,
+        r.seed,
+        r.window_s.0,
+        r.window_s.1,
+        r.jerk_filter_sigma_s * 1e3
+    )?;
+    for (controller, spreads) in &r.summary {
+        writeln!(out, "\n{controller}")?;
+        writeln!(out, "  {:<26} {:>12} {:>12} {:>12}", "metric", "median", "p90", "worst")?;
+        for (name, s) in spreads {
+            let f = |v: f64| match v {
+                v if v.is_finite() => format!("{v:.4}"),
+                v if v.is_nan() => "n/a".into(),
+                _ => "never".into(),
+            };
+            writeln!(out, "  {:<26} {:>12} {:>12} {:>12}", name, f(s.median), f(s.p90), f(s.worst))?;
+        }
+    }
+    Ok(())
+}
+
+/// End-effector speed over time of the example runs, one panel per run.
+fn speed_figure(path: &Path, runs: &[Example]) -> Result<(), HostError> {
+    let panels: Vec<crate::plots::Panel> = runs
+        .iter()
+        .map(|(title, rec)| {
+            let dt = if rec.t.len() > 1 { rec.t[1] - rec.t[0] } else { 1e-3 };
+            let f = gaussian_filter(&rec.ee, JERK_FILTER_SIGMA_S / dt);
+            let points = f.windows(2).zip(&rec.t).map(|(w, &t)| (t, distance(&w[1], &w[0]) / dt)).collect();
+            crate::plots::Panel {
+                title: title.clone(),
+                x: "t (s)".into(),
+                y: "speed (m/s)".into(),
+                lines: vec![crate::plots::Line { label: String::new(), points }],
+                marks: Vec::new(),
+            }
+        })
+        .collect();
+    crate::plots::panels(path, &panels, 900, 180)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SIZE: Size = Size { steps_per_joint: 2, reaches: 4 };
+
+    #[test]
+    fn splits_are_seeded_and_disjoint() {
+        let a = jaco_movements(Split::Tune, SIZE).unwrap();
+        let b = jaco_movements(Split::HeldOut, SIZE).unwrap();
+        assert_eq!(a.len(), 6 * 2 + 4);
+        let again = jaco_movements(Split::Tune, SIZE).unwrap();
+        assert!(a.iter().zip(&again).all(|(x, y)| x.target == y.target), "same seed, same movements");
+        for x in &a {
+            assert!(b.iter().all(|y| x.target != y.target), "{} is in both splits", x.name);
+        }
+        for m in a.iter().chain(&b).filter(|m| m.joint.is_some()) {
+            let j = m.joint.unwrap();
+            let d = (m.target[j] - plant::arms::JACO_START[j]).abs();
+            assert!((STEP_RANGE_RAD.0..=STEP_RANGE_RAD.1).contains(&d), "{}: {d}", m.name);
+        }
+        let r = reacher_movements(Split::HeldOut, SIZE).unwrap();
+        assert_eq!(r.len(), 2 * 2 + 4);
+    }
+
+    #[test]
+    fn the_filter_keeps_lines_and_smooths_steps() {
+        let line: Vec<[f64; 3]> = (0..100).map(|k| [k as f64 * 0.01, 0.0, 1.0]).collect();
+        let f = gaussian_filter(&line, 3.0);
+        // Away from the padded ends a line is unchanged.
+        for k in 20..80 {
+            assert!((f[k][0] - line[k][0]).abs() < 1e-12 && (f[k][2] - 1.0).abs() < 1e-12);
+        }
+        let step: Vec<[f64; 3]> = (0..100).map(|k| [if k < 50 { 0.0 } else { 1.0 }, 0.0, 0.0]).collect();
+        let g = gaussian_filter(&step, 3.0);
+        assert!(g[49][0] > 0.0 && g[49][0] < 0.5 && g[50][0] > 0.5 && g[50][0] < 1.0);
+    }
+
+    #[test]
+    fn a_minimum_jerk_profile_scores_one() {
+        let (dt, dur, dist) = (1e-3, 0.8, 0.3);
+        let speed: Vec<f64> = (0..800)
+            .map(|k| {
+                let tau = k as f64 * dt / dur;
+                dist / dur * 30.0 * tau * tau * (1.0 - tau).powi(2)
+            })
+            .collect();
+        assert!((min_jerk_r2(&speed, dt, dist, dur) - 1.0).abs() < 1e-12);
+        let flat = vec![dist / dur; 800];
+        assert!(min_jerk_r2(&flat, dt, dist, dur) < 0.5, "a plateau is not a bell");
+    }
+
+    #[test]
+    fn spreads_count_unsettled_runs_as_worst() {
+        let s = spread(&[Some(1.0), Some(2.0), None, Some(f64::NAN)], false);
+        assert_eq!((s.median, s.worst, s.n), (2.0, f64::INFINITY, 3));
+        let r2 = spread(&[Some(0.9), Some(0.5), Some(0.99)], true);
+        assert_eq!((r2.median, r2.worst), (0.9, 0.5));
+    }
+}
