@@ -3,8 +3,8 @@
 //! loop as `host run`, with metrics that judge a movement and the rest
 //! after it, not only the tuning loss's terms.
 //!
-//! Every movement starts from the arm's start pose and is followed by a
-//! hold of [`HOLD_S`] at the target. The metrics of one movement are
+//! Every movement starts from the arm's start pose, ends inside every
+//! joint's range, and is followed by a hold of [`HOLD_S`] at the target. The metrics of one movement are
 //! computed on the same window for every controller.
 
 use std::path::Path;
@@ -73,13 +73,29 @@ pub struct Size {
     pub reaches: usize,
 }
 
-fn steps<const N: usize>(rng: &mut SplitMix, start: [f64; N], per_joint: usize) -> Vec<Movement<N>> {
+/// How far inside a joint's range a step target stays, rad.
+const RANGE_MARGIN_RAD: f64 = 0.05;
+
+fn steps<const N: usize>(
+    rng: &mut SplitMix,
+    arm: &plant::Arm<N>,
+    start: [f64; N],
+    per_joint: usize,
+) -> Vec<Movement<N>> {
     let mut out = Vec::new();
     for j in 0..N {
         for k in 0..per_joint {
             let (lo, hi) = STEP_RANGE_RAD;
             let size = lo + (hi - lo) * (0.5 + 0.5 * unit(rng));
-            let delta = if k % 2 == 0 { size } else { -size };
+            let mut delta = if k % 2 == 0 { size } else { -size };
+            // Targets stay in the joint's range: a step that would leave it
+            // goes the other way.
+            if let Some((min, max)) = arm.bodies[j].range {
+                let fits = |d: f64| (min + RANGE_MARGIN_RAD..=max - RANGE_MARGIN_RAD).contains(&(start[j] + d));
+                if !fits(delta) && fits(-delta) {
+                    delta = -delta;
+                }
+            }
             let mut target = start;
             target[j] += delta;
             out.push(Movement { name: format!("step j{} {delta:+.3}", j + 1), joint: Some(j), target });
@@ -92,8 +108,8 @@ fn steps<const N: usize>(rng: &mut SplitMix, start: [f64; N], per_joint: usize) 
 pub fn jaco_movements(split: Split, size: Size) -> Result<Vec<Movement<6>>, HostError> {
     let start = plant::arms::JACO_START;
     let mut rng = SplitMix(split.seed());
-    let mut out = steps(&mut rng, start, size.steps_per_joint);
     let arm = plant::arms::jaco2();
+    let mut out = steps(&mut rng, &arm, start, size.steps_per_joint);
     for k in 0..size.reaches {
         // A point the arm reaches with every joint within ±0.6 rad of the
         // start pose, solved back through the IK as a user's target would be.
@@ -108,7 +124,7 @@ pub fn jaco_movements(split: Split, size: Size) -> Result<Vec<Movement<6>>, Host
 /// Reacher's movements of `split`.
 pub fn reacher_movements(split: Split, size: Size) -> Result<Vec<Movement<2>>, HostError> {
     let mut rng = SplitMix(split.seed());
-    let mut out = steps(&mut rng, [0.0, 0.0], size.steps_per_joint);
+    let mut out = steps(&mut rng, &plant::arms::reacher(), [0.0, 0.0], size.steps_per_joint);
     for k in 0..size.reaches {
         let target = reacher_ik(reacher_random_point(&mut rng))?;
         out.push(Movement { name: format!("reach {}", k + 1), joint: None, target });
@@ -558,6 +574,9 @@ mod tests {
             let j = m.joint.unwrap();
             let d = (m.target[j] - plant::arms::JACO_START[j]).abs();
             assert!((STEP_RANGE_RAD.0..=STEP_RANGE_RAD.1).contains(&d), "{}: {d}", m.name);
+            if let Some((lo, hi)) = plant::arms::jaco2().bodies[j].range {
+                assert!(m.target[j] > lo && m.target[j] < hi, "{} leaves the joint's range", m.name);
+            }
         }
         let r = reacher_movements(Split::HeldOut, SIZE).unwrap();
         assert_eq!(r.len(), 2 * 2 + 4);

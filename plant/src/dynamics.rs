@@ -1,7 +1,8 @@
 //! Joint-space dynamics of an [`Arm`]: M(q) q̈ + b(q, q̇) = τ + τ_passive,
 //! with b the Coriolis, centrifugal and gravity forces (MuJoCo's
-//! `qfrc_bias`) and τ_passive the joint damping and soft limits; and the two
-//! integrators MuJoCo uses for these models.
+//! `qfrc_bias`) and τ_passive the joint damping; joint limits as MuJoCo's
+//! soft constraints (`limits`); and the two integrators MuJoCo uses for
+//! these models.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -110,23 +111,37 @@ impl<const N: usize> Arm<N> {
         self.bias(q, &SVector::zeros())
     }
 
-    /// Soft joint-limit forces (see [`crate::model::LimitModel`]).
-    pub fn limit_forces(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>, m: &SMatrix<f64, N, N>) -> SVector<f64, N> {
-        SVector::from_fn(|i, _| {
-            let Some((lo, hi)) = self.bodies[i].range else { return 0.0 };
-            let violation = if q[i] > hi {
-                q[i] - hi
-            } else if q[i] < lo {
-                q[i] - lo
-            } else {
-                return 0.0;
-            };
-            -m[(i, i)] * (self.limits.stiffness * violation + self.limits.damping * qd[i])
-        })
+    /// The joints' inverse inertias at the reference pose (MuJoCo's
+    /// `dof_invweight0`, computed at qpos0 = each joint's `ref`).
+    pub fn invweight0(&self) -> SVector<f64, N> {
+        let m = self.mass_matrix(&SVector::from_fn(|i, _| self.bodies[i].ref_angle));
+        SVector::from_fn(|i, _| crate::limits::inverse_column(&m, i)[i])
+    }
+
+    /// The joint forces of the active joint limits (MuJoCo's
+    /// `qfrc_constraint`), given the mass matrix `m` and the smooth forces
+    /// τ − b − D q̇ at (q, q̇). Zero while every joint is inside its range.
+    pub fn limit_forces(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        m: &SMatrix<f64, N, N>,
+        smooth: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        let ranges: [Option<(f64, f64)>; N] = std::array::from_fn(|i| self.bodies[i].range);
+        let inside = ranges.iter().enumerate().all(|(i, r)| {
+            r.is_none_or(|(lo, hi)| q[i] - lo - self.limits.margin >= 0.0 && hi - q[i] - self.limits.margin >= 0.0)
+        });
+        if inside {
+            return SVector::zeros();
+        }
+        let rows = crate::limits::rows(&self.limits, &ranges, q, qd, &self.invweight0(), self.timestep);
+        let a0 = solve_spd(*m, smooth);
+        crate::limits::forces(&rows, &a0, |i| crate::limits::inverse_column(m, i))
     }
 
     /// Joint accelerations for applied joint torques `tau` (already clipped):
-    /// q̈ = M⁻¹ (τ − b − D q̇ + τ_limit).
+    /// q̈ = M⁻¹ (τ − b − D q̇ + τ_limit), τ_limit the limits' constraint forces.
     pub fn forward_dynamics(
         &self,
         q: &SVector<f64, N>,
@@ -137,7 +152,9 @@ impl<const N: usize> Arm<N> {
         solve_spd(m, &rhs)
     }
 
-    /// M(q) and the right-hand side τ − b − D q̇ + τ_limit, from one set of frames.
+    /// M(q) and the right-hand side τ − b − D q̇ + τ_limit, from one set of
+    /// frames; the limits' forces are solved with M itself, as MuJoCo does
+    /// before its Euler step adds the implicit damping.
     fn terms(
         &self,
         q: &SVector<f64, N>,
@@ -151,7 +168,9 @@ impl<const N: usize> Arm<N> {
             (self.mass_matrix_at(&f), self.inverse_dynamics_at(&f, qd, &SVector::zeros()))
         };
         let damping = SVector::<f64, N>::from_fn(|i, _| self.bodies[i].damping * qd[i]);
-        (m, tau - bias - damping + self.limit_forces(q, qd, &m))
+        let smooth = tau - bias - damping;
+        let limits = self.limit_forces(q, qd, &m, &smooth);
+        (m, smooth + limits)
     }
 
     /// Kinetic plus potential energy, J.

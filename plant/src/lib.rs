@@ -19,6 +19,7 @@ pub mod dynamics;
 pub mod geom;
 pub mod ik;
 pub mod kinematics;
+pub mod limits;
 pub mod model;
 pub mod osc;
 pub mod planar;

@@ -43,25 +43,7 @@ pub enum Integrator {
     Rk4,
 }
 
-/// The soft joint-limit model: outside its range a joint feels an
-/// acceleration-level spring-damper, a = −k·violation − b·q̇, scaled by the
-/// joint's diagonal inertia. With MuJoCo's default solref (0.02 s, damping
-/// ratio 1): k = 1/(0.02² · 1²) = 2500 s⁻², b = 2/0.02 = 100 s⁻¹. An
-/// approximation of MuJoCo's constraint solver, documented in plant docs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LimitModel {
-    /// Stiffness, s⁻².
-    pub stiffness: f64,
-    /// Damping, s⁻¹.
-    pub damping: f64,
-}
-
-impl Default for LimitModel {
-    fn default() -> Self {
-        let (timeconst, dampratio) = (0.02, 1.0);
-        LimitModel { stiffness: 1.0 / (timeconst * timeconst * dampratio * dampratio), damping: 2.0 / timeconst }
-    }
-}
+pub use crate::limits::LimitModel;
 
 /// An N-joint arm.
 #[derive(Debug, Clone, PartialEq)]

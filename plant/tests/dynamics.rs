@@ -357,3 +357,113 @@ fn osc_velocity_limit_caps_the_approach_speed() {
     assert!(limited < 0.06, "peak speed {limited} m/s");
     assert!(peak(None) > 1.5 * limited);
 }
+
+/// A rod about a vertical axis (gravity does no work), I = 1/3 at every
+/// angle, limited to ±1 rad: A = M⁻¹ = dof_invweight0 = 3, so for a single
+/// active limit MuJoCo's equations reduce to closed forms. With impedance d
+/// and R = (1 − d)/d · A, the force is f = max(0, (aref − J a0) / (A + R))
+/// = max(0, d (aref − J a0) / A), and J q̈ = (1 − d) J a0 + d aref.
+fn limited_rod(integrator: Integrator) -> Arm<1> {
+    let mut arm = one_link(Vector3::z(), 0.0, integrator, 0.001);
+    arm.bodies[0].range = Some((-1.0, 1.0));
+    arm
+}
+
+#[test]
+fn joint_limits_follow_mujocos_soft_constraint() {
+    let arm = limited_rod(Integrator::Rk4);
+    let acc = |q: f64, qd: f64, tau: f64| {
+        arm.forward_dynamics(&SVector::from([q]), &SVector::from([qd]), &SVector::from([tau]))[0]
+    };
+    let (tau_c, dmax) = (0.02, 0.95);
+    let (k, b) = (1.0 / (dmax * dmax * tau_c * tau_c), 2.0 / (dmax * tau_c));
+    assert!((arm.invweight0()[0] - 3.0).abs() < 1e-12);
+    // 1 cm past the upper bound, at rest, no torque: d = dmax, J = −1,
+    // aref = −k·d·pos = k·dmax·0.01, q̈ = −d·aref = −0.01 / τ².
+    assert!((acc(1.01, 0.0, 0.0) + 0.01 / (tau_c * tau_c)).abs() < 1e-9, "{}", acc(1.01, 0.0, 0.0));
+    // Within the impedance's width: 0.5 mm past, d = 0.925.
+    let d = 0.925;
+    let expect = -d * d * k * 0.0005;
+    assert!((acc(1.0005, 0.0, 0.0) - expect).abs() < 1e-9, "{} vs {expect}", acc(1.0005, 0.0, 0.0));
+    // Moving further out at 0.3 rad/s: aref = −b·(J q̇) − k·d·pos = 0.3 b + k·dmax·0.01.
+    let expect = -dmax * (0.3 * b + k * dmax * 0.01);
+    assert!((acc(1.01, 0.3, 0.0) - expect).abs() < 1e-9);
+    // The lower bound pushes the other way.
+    assert!((acc(-1.01, 0.0, 0.0) - 0.01 / (tau_c * tau_c)).abs() < 1e-9);
+    // A torque into the range, stronger than the limit's pull: the limit
+    // never pulls, so the joint accelerates as if unconstrained (a0 = 3 τ).
+    assert!((acc(1.01, 0.0, -20.0) + 60.0).abs() < 1e-12);
+    // A weaker one: J q̈ = (1 − d) J a0 + d aref.
+    let (a0, aref) = (-3.0, k * dmax * 0.01);
+    let expect = -((1.0 - dmax) * -a0 + dmax * aref);
+    assert!((acc(1.01, 0.0, -1.0) - expect).abs() < 1e-9);
+    // Inside the range nothing acts.
+    assert_eq!(acc(0.99, 0.5, 0.0), 0.0);
+}
+
+#[test]
+fn euler_adds_implicit_damping_after_the_limit_solve() {
+    // MuJoCo solves the constraint with M, then steps (M + h·D) q̈ = τ_smooth + τ_limit.
+    let mut arm = limited_rod(Integrator::Euler);
+    arm.bodies[0].damping = 0.5;
+    let (h, i) = (0.001, 1.0 / 3.0);
+    let mut s = State { t: 0.0, q: SVector::from([1.01]), qd: SVector::from([0.0]) };
+    arm.step(&mut s, &SVector::zeros());
+    let f = i * 0.01 / (0.02 * 0.02); // the limit's joint force, −J·f, from the closed form above
+    let qdd = -f / (i + h * 0.5);
+    assert!((s.qd[0] - h * qdd).abs() < 1e-12, "{} vs {}", s.qd[0], h * qdd);
+}
+
+#[test]
+fn simultaneous_limits_meet_the_optimality_conditions() {
+    // Two Jaco joints past their bounds at once, pushed outwards: the
+    // forces satisfy f ≥ 0, and (A + R) f = aref − J a0 on every row that
+    // pushes, with A = J M⁻¹ Jᵀ at the pose (the convex problem's KKT conditions).
+    let arm = arms::jaco2();
+    let limited: Vec<usize> = (0..6).filter(|&i| arm.bodies[i].range.is_some()).collect();
+    assert!(limited.len() >= 2, "Jaco2 has limited joints");
+    let (j1, j2) = (limited[0], limited[1]);
+    let mut q = SVector::from(JACO_START);
+    let (lo1, _) = arm.bodies[j1].range.unwrap();
+    let (_, hi2) = arm.bodies[j2].range.unwrap();
+    q[j1] = lo1 - 0.02;
+    q[j2] = hi2 + 0.01;
+    let qd = SVector::zeros();
+    let m = arm.mass_matrix(&q);
+    let smooth = -arm.bias(&q, &qd);
+    let tau = arm.limit_forces(&q, &qd, &m, &smooth);
+    let rows = plant::limits::rows(
+        &arm.limits,
+        &std::array::from_fn(|i| arm.bodies[i].range),
+        &q,
+        &qd,
+        &arm.invweight0(),
+        arm.timestep,
+    );
+    assert_eq!(rows.len(), 2);
+    let minv = m.try_inverse().unwrap();
+    let a0 = minv * smooth;
+    let f: Vec<f64> = rows.iter().map(|r| r.sign * tau[r.joint]).collect();
+    for (i, ri) in rows.iter().enumerate() {
+        assert!(f[i] >= 0.0);
+        let lhs: f64 = rows
+            .iter()
+            .enumerate()
+            .map(|(j, rj)| {
+                ri.sign * rj.sign * minv[(ri.joint, rj.joint)] * f[j] + if i == j { ri.r * f[j] } else { 0.0 }
+            })
+            .sum();
+        let rhs = ri.aref - ri.sign * a0[ri.joint];
+        if f[i] > 0.0 {
+            assert!((lhs - rhs).abs() < 1e-9 * rhs.abs().max(1.0), "row {i}: {lhs} vs {rhs}");
+        } else {
+            assert!(lhs >= rhs - 1e-9, "row {i} pulls: {lhs} < {rhs}");
+        }
+    }
+    // Only the limited joints feel a force.
+    for i in 0..6 {
+        if i != j1 && i != j2 {
+            assert_eq!(tau[i], 0.0);
+        }
+    }
+}
