@@ -73,6 +73,11 @@ pub struct Size {
     pub reaches: usize,
 }
 
+impl Size {
+    /// The suite's default size: 2 steps per joint, 6 reaches.
+    pub const DEFAULT: Size = Size { steps_per_joint: 2, reaches: 6 };
+}
+
 /// How far inside a joint's range a step target stays, rad.
 const RANGE_MARGIN_RAD: f64 = 0.05;
 

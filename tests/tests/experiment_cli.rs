@@ -32,6 +32,12 @@ fn the_paper_experiments_are_deterministic_and_meet_the_acceptance_criteria() {
         assert_eq!(c["pass"], true, "{} measured {} against {}", c["name"], c["value"], c["bound"]);
     }
     assert_eq!(r["table1"].as_array().map(Vec::len), Some(3));
+    // Every check says it restates a tuned number; the held-out suite is reported beside them.
+    assert!(checks.iter().all(|c| c["restates_tuning"] == true));
+    let held = r["held_out"].as_array().unwrap();
+    assert_eq!(held.iter().map(|h| h["arm"].as_str().unwrap()).collect::<Vec<_>>(), ["jaco", "reacher"]);
+    assert!(held.iter().all(|h| h["summary"].as_array().map(Vec::len) == Some(4)), "four controllers per arm");
+    assert!(a.join("suite_jaco").join("suite.json").exists());
     assert_eq!(r["ablation"].as_array().map(Vec::len), Some(3));
     assert_eq!(r["resources"]["compartments"], 60);
     assert_eq!(r["resources"]["connections"], 66);
@@ -45,6 +51,7 @@ fn the_paper_experiments_are_deterministic_and_meet_the_acceptance_criteria() {
         "## 4. Human-like",
         "## 5. Jaco multi-point",
         "## 6. Resources",
+        "## 7. Held-out movements",
     ] {
         assert!(page.contains(section), "{section}");
     }

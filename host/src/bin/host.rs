@@ -107,15 +107,18 @@ enum Command {
 
 #[derive(Subcommand)]
 enum Experiment {
-    /// Every experiment of the paper's Results section: writes OUT/results.json,
-    /// the figures, and the results page (docs/results.md).
+    /// Every experiment of the paper's Results section, and the movement
+    /// suite's held-out split: writes OUT/results.json, the figures and the
+    /// results page (OUT/results.md). Exits non-zero if an acceptance check
+    /// fails. `--out docs/results --doc docs/results.md` updates the docs.
     Paper {
         /// Directory for results.json and the figures.
-        #[arg(long, default_value = "docs/results")]
+        #[arg(long, default_value = "out/paper")]
         out: PathBuf,
-        /// The results page to write (its figure links point into --out).
-        #[arg(long, default_value = "docs/results.md")]
-        doc: PathBuf,
+        /// The results page to write, its figure links pointing into --out
+        /// (default: OUT/results.md).
+        #[arg(long)]
+        doc: Option<PathBuf>,
         /// Do not write the results page.
         #[arg(long)]
         no_doc: bool,
@@ -490,13 +493,17 @@ fn experiment(which: Experiment) -> Result<()> {
         Experiment::Paper { out, doc, no_doc, controllers: file } => {
             let started = std::time::Instant::now();
             let bench = host::experiment::Bench::new(controllers(file)?)?;
-            let (results, runs) = host::results::run_all(&bench, &mut |m| eprintln!("host: {m}"))?;
-            let doc = (!no_doc).then_some(doc.as_path());
-            host::results::write(&out, doc, &results, &runs)?;
+            let (results, runs) = host::results::run_all(&bench, &out, &mut |m| eprintln!("host: {m}"))?;
+            let doc = doc.unwrap_or_else(|| out.join("results.md"));
+            host::results::write(&out, (!no_doc).then_some(doc.as_path()), &results, &runs)?;
             for c in &results.checks {
                 eprintln!("{} {}: {} ({})", if c.pass { "pass" } else { "FAIL" }, c.name, c.value, c.bound);
             }
             eprintln!("host: wrote {} in {:.1} s", out.join("results.json").display(), started.elapsed().as_secs_f64());
+            let failed = results.checks.iter().filter(|c| !c.pass).count();
+            if failed > 0 {
+                bail!("{failed} acceptance check(s) failed");
+            }
             Ok(())
         }
         Experiment::Tune { arm, samples, seed, controllers: file, out } => {
