@@ -50,6 +50,7 @@ pub fn joint(path: &Path, rec: &Trajectory, j: usize, dt: f64) -> Result<(), Hos
         y: unit.into(),
         lines,
         marks: Vec::new(),
+        bands: Vec::new(),
     };
     let one = |ys: &[f64]| vec![Line { label: String::new(), points: over_t(ys) }];
     panels(
@@ -99,7 +100,8 @@ pub fn path_xy(path: &Path, rec: &Trajectory) -> Result<(), HostError> {
 }
 
 /// The spike raster: one row per spike probe whose name starts with
-/// `prefix` (all with `""`), a dot per step with spikes.
+/// `prefix` (all with `""`), spikes binned per pixel column and shaded by
+/// count.
 pub fn raster(path: &Path, rec: &Trajectory, prefix: &str) -> Result<(), HostError> {
     fonts();
     let e = err(path);
@@ -123,18 +125,29 @@ pub fn raster(path: &Path, rec: &Trajectory, prefix: &str) -> Result<(), HostErr
         .y_label_formatter(&|y| names.get(y.round() as usize).cloned().unwrap_or_default())
         .draw()
         .map_err(|x| e(x.to_string()))?;
-    chart
-        .draw_series(
-            rec.spikes.iter().filter_map(|&(step, k, _)| shown.iter().position(|&s| s == k).map(|k| (step, k))).map(
-                |(step, k)| {
-                    Rectangle::new(
-                        [(step as f64 * 1e-3, k as f64 - 0.35), (step as f64 * 1e-3 + 0.0008, k as f64 + 0.35)],
-                        BLACK.filled(),
-                    )
-                },
-            ),
-        )
-        .map_err(|x| e(x.to_string()))?;
+    // One cell per pixel column: a 0.8 ms tick is narrower than a pixel, so
+    // single ticks alias into sparse marks; a cell's shade is its spike
+    // count, darkest for the busiest cell of the figure.
+    let columns = 760usize;
+    let width = end / columns as f64;
+    let mut counts = vec![vec![0u32; columns]; rows];
+    for &(step, k, n) in &rec.spikes {
+        if let Some(row) = shown.iter().position(|&s| s == k) {
+            let col = ((step as f64 * 1e-3 / width) as usize).min(columns - 1);
+            counts[row][col] += n;
+        }
+    }
+    let busiest = counts.iter().flatten().copied().max().unwrap_or(0).max(1) as f64;
+    let cells = counts.iter().enumerate().flat_map(|(row, cols)| {
+        cols.iter().enumerate().filter(|(_, &n)| n > 0).map(move |(col, &n)| {
+            let shade = (200.0 * (1.0 - n as f64 / busiest)) as u8;
+            Rectangle::new(
+                [(col as f64 * width, row as f64 - 0.35), ((col + 1) as f64 * width, row as f64 + 0.35)],
+                RGBColor(shade, shade, shade).filled(),
+            )
+        })
+    });
+    chart.draw_series(cells).map_err(|x| e(x.to_string()))?;
     root.present().map_err(|x| e(x.to_string()))
 }
 
@@ -156,8 +169,11 @@ pub struct Panel {
     pub y: String,
     /// The lines, drawn in the palette's order.
     pub lines: Vec<Line>,
-    /// Points marked with a cross (targets).
+    /// Points marked with a cross and numbered in order (targets); the
+    /// lines' starts are marked with a dot when there are marks.
     pub marks: Vec<(f64, f64)>,
+    /// Horizontal reference lines (label, y), drawn in purple.
+    pub bands: Vec<(String, f64)>,
 }
 
 const PALETTE: [RGBColor; 5] = [BLUE, RED, RGBColor(0, 140, 0), BLACK, RGBColor(200, 120, 0)];
@@ -172,12 +188,13 @@ pub fn panels(path: &Path, panels: &[Panel], width: u32, height_each: u32) -> Re
         let all = |f: fn(&(f64, f64)) -> f64| -> Vec<f64> {
             p.lines.iter().flat_map(|l| l.points.iter().map(f)).chain(p.marks.iter().map(f)).collect()
         };
+        let xs = range(&all(|q| q.0));
         let mut chart = ChartBuilder::on(area)
             .caption(&p.title, ("sans-serif", 18))
             .margin(8)
             .x_label_area_size(32)
             .y_label_area_size(64)
-            .build_cartesian_2d(range(&all(|q| q.0)), range(&all(|q| q.1)))
+            .build_cartesian_2d(xs.clone(), range(&[all(|q| q.1), p.bands.iter().map(|b| b.1).collect()].concat()))
             .map_err(|x| e(x.to_string()))?;
         chart.configure_mesh().x_desc(p.x.as_str()).y_desc(p.y.as_str()).draw().map_err(|x| e(x.to_string()))?;
         for (k, line) in p.lines.iter().enumerate() {
@@ -189,9 +206,25 @@ pub fn panels(path: &Path, panels: &[Panel], width: u32, height_each: u32) -> Re
                 .label(line.label.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
         }
+        let purple = RGBColor(160, 60, 160);
+        for (label, y) in &p.bands {
+            chart.draw_series(LineSeries::new([(xs.start, *y), (xs.end, *y)], purple)).map_err(|x| e(x.to_string()))?;
+            chart
+                .draw_series([Text::new(label.clone(), (xs.start, *y), ("sans-serif", 12).into_font().color(&purple))])
+                .map_err(|x| e(x.to_string()))?;
+        }
         chart
             .draw_series(p.marks.iter().map(|&(x, y)| Cross::new((x, y), 7, BLACK.stroke_width(2))))
             .map_err(|x| e(x.to_string()))?;
+        chart
+            .draw_series(p.marks.iter().enumerate().map(|(k, &(x, y))| {
+                EmptyElement::at((x, y)) + Text::new(format!("{}", k + 1), (8, -20), ("sans-serif", 15).into_font())
+            }))
+            .map_err(|x| e(x.to_string()))?;
+        if !p.marks.is_empty() {
+            let starts = p.lines.iter().filter_map(|l| l.points.first()).map(|&pt| Circle::new(pt, 5, GREEN.filled()));
+            chart.draw_series(starts).map_err(|x| e(x.to_string()))?;
+        }
         if p.lines.iter().any(|l| !l.label.is_empty()) {
             chart
                 .configure_series_labels()

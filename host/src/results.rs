@@ -226,7 +226,7 @@ fn over_t(rec: &Trajectory, ys: &[f64]) -> Vec<(f64, f64)> {
 }
 
 fn panel(title: &str, y: &str, lines: Vec<Line>) -> Panel {
-    Panel { title: title.into(), x: "t (s)".into(), y: y.into(), lines, marks: Vec::new() }
+    Panel { title: title.into(), x: "t (s)".into(), y: y.into(), lines, marks: Vec::new(), bands: Vec::new() }
 }
 
 /// A workspace panel: end-effector paths seen from above, with marked targets.
@@ -240,6 +240,7 @@ fn xy_panel(title: &str, paths: Vec<(&str, &Trajectory)>, marks: Vec<(f64, f64)>
             .map(|(n, rec)| Line { label: n.into(), points: rec.ee.iter().map(|p| (p[0], p[1])).collect() })
             .collect(),
         marks,
+        bands: Vec::new(),
     }
 }
 
@@ -254,7 +255,18 @@ fn figures(out: &Path, runs: &Runs) -> Result<(), HostError> {
     // Figure R3: joint 1's step under the three controllers.
     let mut lines = over_runs(&runs.table1, &["pid-joint", "snn-cpu", "snn-chip"], joint1);
     lines.extend(over_runs(&runs.table1[..1], &["target"], |rec| rec.target_now.iter().map(|q| q[0]).collect()));
-    panels(&out.join("table1_step.png"), &[panel("Jaco joint 1 step (Table I)", "rad", lines)], 900, 450)?;
+    let mut step = panel("Jaco joint 1 step (Table I)", "rad", lines);
+    let (from, to) = (runs.table1[0].q[0][0], runs.table1[0].target_now[0][0]);
+    let at = |p: f64| from + p * (to - from);
+    step.bands = vec![
+        ("10 %".into(), at(0.1)),
+        ("90 %".into(), at(0.9)),
+        ("2 % band".into(), at(0.98)),
+        ("".into(), at(1.02)),
+        ("20 % band (paper)".into(), at(0.8)),
+        ("".into(), at(1.2)),
+    ];
+    panels(&out.join("table1_step.png"), &[step], 900, 450)?;
     // Figure R5: end-effector jerk, PID against the SNN.
     let kin = |rec: &Trajectory, order: usize| {
         let dt = rec.t.get(1).map_or(1e-3, |t1| t1 - rec.t[0]);
@@ -262,11 +274,13 @@ fn figures(out: &Path, runs: &Runs) -> Result<(), HostError> {
     };
     let jerk = over_runs(&runs.smoothness, &["pid (OSC)", "snn-cpu", "snn-chip"], |rec| kin(rec, 2));
     panels(&out.join("jerk_vs_pid.png"), &[panel("Jaco end-effector jerk", "m/s³", jerk)], 900, 450)?;
-    // Figure R1: the ablation's path, speed, acceleration and jerk.
-    let labels = ["full", "no PSI", "no PSI, no facilitation"];
-    let series = |order: usize| over_runs(&runs.ablation, &labels, |rec| kin(rec, order));
+    // Figure R1: the ablation's path, speed, acceleration and jerk; the
+    // full network drawn last, so that the others do not hide it.
+    let labels = ["no PSI, no facilitation", "no PSI", "full"];
+    let ablation: Vec<Trajectory> = runs.ablation.iter().rev().cloned().collect();
+    let series = |order: usize| over_runs(&ablation, &labels, |rec| kin(rec, order));
     let target = vec![(ex::REACHER_TARGET[0], ex::REACHER_TARGET[1])];
-    let path = xy_panel("A: end-effector path", labels.iter().copied().zip(&runs.ablation).collect(), target);
+    let path = xy_panel("A: end-effector path", labels.iter().copied().zip(&ablation).collect(), target);
     let figure = [
         path,
         panel("B: speed", "m/s", series(0)),

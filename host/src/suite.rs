@@ -553,6 +553,7 @@ fn speed_figure(path: &Path, runs: &[Example]) -> Result<(), HostError> {
                 y: "speed (m/s)".into(),
                 lines: vec![crate::plots::Line { label: String::new(), points }],
                 marks: Vec::new(),
+                bands: Vec::new(),
             }
         })
         .collect();
