@@ -38,6 +38,15 @@ pub const PAPER_TABLE1: [(&str, f64, f64, f64); 3] =
 /// The paper's peak-jerk reduction of the SNN against PID, %.
 pub const PAPER_JERK_REDUCTION_PCT: f64 = 19.0;
 
+/// Which arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arm {
+    /// Kinova Jaco2, 6 joints.
+    Jaco,
+    /// The 2-link Reacher.
+    Reacher,
+}
+
 /// Both arms' controllers, compiled once.
 pub struct Bench {
     /// The parameters in use.

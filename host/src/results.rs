@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::experiment::{self as ex, Bench, SmoothRow, StepRow};
 use crate::plots::{Line, Panel};
-use crate::run::{ControllerKind, HostError, Trajectory};
+use crate::run::{HostError, Trajectory};
 use crate::suite;
 
 /// One acceptance criterion of the results.
@@ -102,14 +102,16 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     log("experiment 7: the movement suite's held-out split");
     let mut held_out = Vec::new();
     for (arm, name) in [(suite::Arm::Jaco, "jaco"), (suite::Arm::Reacher, "reacher")] {
-        let all = [
-            ControllerKind::JointPid,
-            ControllerKind::Pid,
-            ControllerKind::SnnCpu(Default::default()),
-            ControllerKind::SnnChip,
-        ];
         let dir = out.join(format!("suite_{name}"));
-        let s = suite::run(bench, arm, suite::Split::HeldOut, suite::Size::DEFAULT, &all, &dir, &mut |_| {})?;
+        let s = suite::run(
+            bench,
+            arm,
+            suite::Split::HeldOut,
+            suite::Size::DEFAULT,
+            &suite::CONTROLLERS,
+            &dir,
+            &mut |_| {},
+        )?;
         let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
         held_out.push(HeldOut { arm: name.into(), movements, summary: s.summary });
     }

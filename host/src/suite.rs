@@ -12,6 +12,7 @@ use std::path::Path;
 use chip::networks::SplitMix;
 use serde::Serialize;
 
+pub use crate::experiment::Arm;
 use crate::experiment::Bench;
 use crate::metrics::{distance, smoothness, step_response};
 use crate::run::{ControllerKind, HostError, Schedule, Trajectory};
@@ -458,14 +459,13 @@ fn run_all<const N: usize>(
     Ok((rows, examples))
 }
 
-/// Which arm the suite runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arm {
-    /// Kinova Jaco2, 6 joints.
-    Jaco,
-    /// The 2-link Reacher.
-    Reacher,
-}
+/// The controllers a suite compares by default, baselines first.
+pub const CONTROLLERS: [ControllerKind; 4] = [
+    ControllerKind::JointPid,
+    ControllerKind::Pid,
+    ControllerKind::SnnCpu(crate::snn_cpu::Ablation { psi: false, facilitation: false }),
+    ControllerKind::SnnChip,
+];
 
 /// Runs the suite of `arm`'s `split` under `controllers` and writes
 /// OUT/suite.json and OUT/speed_profiles.png.

@@ -14,14 +14,10 @@ use crate::experiment::{self as ex, Bench};
 use crate::run::HostError;
 use crate::targets::unit;
 
-/// Which arm's parameters to search.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arm {
-    /// Jaco: the joint baseline's gains, the host side, the CPU network.
-    Jaco,
-    /// Reacher: the angle step behind the calibration and the CPU network.
-    Reacher,
-}
+/// Which arm's parameters to search: Jaco's joint baseline gains, host
+/// side and CPU network, or Reacher's angle step (behind its calibration)
+/// and CPU network.
+pub use crate::experiment::Arm;
 
 /// What one chip-network parameter sets, on every joint controller's copy
 /// of one_joint.toml (names are matched within one instance).

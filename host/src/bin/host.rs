@@ -232,6 +232,27 @@ enum Controller {
     SnnCpu,
 }
 
+impl ArmName {
+    fn arm(self) -> host::experiment::Arm {
+        match self {
+            ArmName::Jaco => host::experiment::Arm::Jaco,
+            ArmName::Reacher => host::experiment::Arm::Reacher,
+        }
+    }
+}
+
+impl Controller {
+    /// The controller, with `ablation` for the CPU network.
+    fn kind(self, ablation: host::snn_cpu::Ablation) -> ControllerKind {
+        match self {
+            Controller::Pid => ControllerKind::Pid,
+            Controller::PidJoint => ControllerKind::JointPid,
+            Controller::SnnCpu => ControllerKind::SnnCpu(ablation),
+            Controller::SnnChip => ControllerKind::SnnChip,
+        }
+    }
+}
+
 fn main() -> ExitCode {
     chip::cli::exit_code("host", run(chip::cli::parse("host")))
 }
@@ -280,12 +301,7 @@ fn run(cli: Cli) -> Result<()> {
         psi: ablate.contains(&Mechanism::Psi),
         facilitation: ablate.contains(&Mechanism::Facilitation),
     };
-    let kind = match controller {
-        Controller::Pid => ControllerKind::Pid,
-        Controller::PidJoint => ControllerKind::JointPid,
-        Controller::SnnCpu => ControllerKind::SnnCpu(ablation),
-        Controller::SnnChip => ControllerKind::SnnChip,
-    };
+    let kind = controller.kind(ablation);
     let ctl = controllers(controllers_file)?;
     let targets = Targets { joints: targets, ee: ee_target, file: targets_file, random, interval, seed };
     let run = RunOpts { kind, duration, out: out.clone(), chip, board, netlist };
@@ -460,21 +476,13 @@ fn experiment(which: Experiment) -> Result<()> {
             if steps_per_joint > 20 || reaches > 100 || steps_per_joint + reaches == 0 {
                 bail!("--steps-per-joint must be in 0..=20 and --reaches in 0..=100, not both 0");
             }
-            let all = [Controller::PidJoint, Controller::Pid, Controller::SnnCpu, Controller::SnnChip];
-            let kinds: Vec<ControllerKind> = (if chosen.is_empty() { all.to_vec() } else { chosen })
-                .into_iter()
-                .map(|c| match c {
-                    Controller::Pid => ControllerKind::Pid,
-                    Controller::PidJoint => ControllerKind::JointPid,
-                    Controller::SnnCpu => ControllerKind::SnnCpu(Default::default()),
-                    Controller::SnnChip => ControllerKind::SnnChip,
-                })
-                .collect();
-            let bench = host::experiment::Bench::new(controllers(controllers_file)?)?;
-            let arm = match arm {
-                ArmName::Jaco => host::suite::Arm::Jaco,
-                ArmName::Reacher => host::suite::Arm::Reacher,
+            let kinds: Vec<ControllerKind> = if chosen.is_empty() {
+                host::suite::CONTROLLERS.to_vec()
+            } else {
+                chosen.into_iter().map(|c| c.kind(Default::default())).collect()
             };
+            let bench = host::experiment::Bench::new(controllers(controllers_file)?)?;
+            let arm = arm.arm();
             let split = match split {
                 SplitName::Tune => host::suite::Split::Tune,
                 SplitName::HeldOut => host::suite::Split::HeldOut,
@@ -508,10 +516,7 @@ fn experiment(which: Experiment) -> Result<()> {
         }
         Experiment::Tune { arm, samples, seed, controllers: file, out } => {
             let start = controllers(file)?;
-            let which = match arm {
-                ArmName::Jaco => host::tune::Arm::Jaco,
-                ArmName::Reacher => host::tune::Arm::Reacher,
-            };
+            let which = arm.arm();
             let best = host::tune::search(start, which, samples, seed, &mut |m| eprintln!("host: {m}"))?;
             match out {
                 None => print!("{}", host::tune::block(&best, which)),
