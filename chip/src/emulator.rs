@@ -63,6 +63,37 @@ pub struct SnipFault {
     pub error: SnipError,
 }
 
+/// Compartments resolved for bulk reads ([`Chip::sampler`]), grouped by core.
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    /// (core index, [(compartment, output position)]) in the order given.
+    by_core: Vec<(usize, Vec<(u16, u32)>)>,
+    len: usize,
+}
+
+impl Sampler {
+    /// Compartments sampled.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether it samples nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// A compartment's state variable that [`Chip::sample`] reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Field {
+    /// The synaptic current u.
+    U,
+    /// The voltage v.
+    V,
+    /// 1 if it spiked in the last step, else 0.
+    Spike,
+}
+
 /// The host addressed something that is not on the chip.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum AddrError {
@@ -386,6 +417,39 @@ impl Chip {
     pub fn spike_count(&self, cx: CxAddr) -> Result<u32, AddrError> {
         let (c, i) = self.locate(cx)?;
         Ok(self.cores.state(c).spike_count[i])
+    }
+
+    /// Resolves `cxs` once, for [`Chip::sample`] to read every step.
+    pub fn sampler(&self, cxs: &[CxAddr]) -> Result<Sampler, AddrError> {
+        let mut by_core: Vec<(usize, Vec<(u16, u32)>)> = Vec::new();
+        for (k, &cx) in cxs.iter().enumerate() {
+            let (c, i) = self.locate(cx)?;
+            match by_core.last_mut() {
+                Some((last, list)) if *last == c => list.push((i as u16, k as u32)),
+                _ => by_core.push((c, vec![(i as u16, k as u32)])),
+            }
+        }
+        Ok(Sampler { by_core, len: cxs.len() })
+    }
+
+    /// Writes `field` of the sampler's compartments into `out` (one value
+    /// per compartment, in the order they were given).
+    ///
+    /// # Panics
+    /// If `out` is not as long as the sampler, or the sampler was made for
+    /// another image.
+    pub fn sample(&self, sampler: &Sampler, field: Field, out: &mut [i32]) {
+        assert_eq!(out.len(), sampler.len, "one output value per sampled compartment");
+        for (c, list) in &sampler.by_core {
+            let s = self.cores.state(*c);
+            match field {
+                Field::U => list.iter().for_each(|&(i, k)| out[k as usize] = s.u[i as usize]),
+                Field::V => list.iter().for_each(|&(i, k)| out[k as usize] = s.v[i as usize]),
+                Field::Spike => {
+                    list.iter().for_each(|&(i, k)| out[k as usize] = i32::from(s.fired.binary_search(&i).is_ok()))
+                }
+            }
+        }
     }
 
     /// Writes `cx`'s bias registers; effective from the next step.

@@ -47,7 +47,7 @@ pub mod tree;
 pub mod types;
 pub mod workers;
 
-pub use emulator::{AddrError, Chip, SnipFault};
+pub use emulator::{AddrError, Chip, Field, Sampler, SnipFault};
 pub use image::{CoreImage, CxProfile, Image, ImageError};
 pub use snip::{Phase, Snip, SnipCtx, SnipError, SnipRegistry};
 pub use types::{AxonAddr, CoreAddr, CxAddr};

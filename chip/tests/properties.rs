@@ -191,6 +191,29 @@ proptest! {
         }
     }
 
+    /// Bulk reads (`Chip::sampler`, `Chip::sample`) of any subset of
+    /// compartments, in any order, equal the per-compartment accessors.
+    #[test]
+    fn sampled_state_equals_the_accessors(seed in any::<u64>(), picks in prop::collection::vec(any::<prop::sample::Index>(), 0..40)) {
+        let img = random_image(seed);
+        let mut chip = Chip::new(&img, &SnipRegistry::builtin()).expect("random images are valid");
+        let all: Vec<CxAddr> = chip.compartments().collect();
+        let cxs: Vec<CxAddr> = picks.iter().map(|i| all[i.index(all.len())]).collect();
+        let sampler = chip.sampler(&cxs).unwrap();
+        let mut out = vec![0; cxs.len()];
+        for _ in 0..20 {
+            chip.step().unwrap();
+            chip.sample(&sampler, chip::Field::U, &mut out);
+            prop_assert_eq!(&out, &cxs.iter().map(|&c| chip.u(c).unwrap()).collect::<Vec<_>>());
+            chip.sample(&sampler, chip::Field::V, &mut out);
+            prop_assert_eq!(&out, &cxs.iter().map(|&c| chip.v(c).unwrap()).collect::<Vec<_>>());
+            chip.sample(&sampler, chip::Field::Spike, &mut out);
+            prop_assert_eq!(&out, &cxs.iter().map(|&c| i32::from(chip.spiked(c).unwrap())).collect::<Vec<_>>());
+        }
+        let missing = CxAddr::new(0, 0, 4095);
+        prop_assert!(chip.sampler(&[missing]).is_err());
+    }
+
     /// The same image gives the same trace.
     #[test]
     fn deterministic(seed in any::<u64>()) {

@@ -57,8 +57,8 @@ pub fn edges(net: &Network, scale: f64, report: &mut Report) -> Result<Vec<Edge>
                 );
             }
             Wiring::Explicit(list) => {
-                let ws = discretize::synapse_weights(list, scale, &c.label, &c.loc, report)?;
-                out.extend(list.iter().zip(ws).map(|(s, w)| edge(s.pre, s.post, w, s.delay)));
+                let ws = discretize::synapse_weights(list, scale, &c.label, &c.loc, c.small_weights, report)?;
+                out.extend(list.iter().zip(ws).filter_map(|(s, w)| Some(edge(s.pre, s.post, w?, s.delay))));
             }
         }
     }

@@ -12,7 +12,7 @@
 use serde::Serialize;
 
 use crate::error::{Loc, NetlistError};
-use crate::netlist::{Dynamics, FloatDynamics, IntDynamics, Network, Synapse, Weight, Wiring};
+use crate::netlist::{Dynamics, FloatDynamics, IntDynamics, Network, SmallWeights, Synapse, Weight, Wiring};
 use chip::spec;
 use chip::types::{BiasExp, BiasMant, Decay, RefractDelay, VthMant, WeightExp};
 
@@ -277,22 +277,33 @@ pub fn weight(
 }
 
 /// Converts the weights of an explicit connection. A synapse that cannot
-/// be stored is an error naming it; of those off by more than 1 %, the
-/// worst is reported, with how many there are.
+/// be stored is an error naming it, unless `small` is `Drop` and its weight
+/// rounds to 0: then it is left out (`None`) and the dropped synapses are
+/// reported as one deviation. Of those off by more than 1 %, the worst is
+/// reported, with how many there are.
 pub fn synapse_weights(
     list: &[Synapse],
     scale: f64,
     element: &str,
     loc: &Loc,
+    small: SmallWeights,
     report: &mut Report,
-) -> Result<Vec<ChipWeight>, NetlistError> {
+) -> Result<Vec<Option<ChipWeight>>, NetlistError> {
     let mut scratch = Report::default();
     let mut worst: Option<(usize, Deviation)> = None;
     let mut off = 0usize;
+    let mut dropped: (usize, f64) = (0, 0.0);
     let mut out = Vec::with_capacity(list.len());
     for (k, s) in list.iter().enumerate() {
         let name = || format!("{element}, synapse {} ({} → {})", k + 1, s.pre, s.post);
-        out.push(weight(&s.weight, scale, &name(), loc, &mut scratch)?);
+        if let (SmallWeights::Drop, Weight::Float(w)) = (small, s.weight) {
+            if weight_mant_exp(w * scale).is_some_and(|(m, _)| m == 0) {
+                dropped = (dropped.0 + 1, dropped.1.max(w.abs()));
+                out.push(None);
+                continue;
+            }
+        }
+        out.push(Some(weight(&s.weight, scale, &name(), loc, &mut scratch)?));
         if let Some(d) = scratch.deviations.pop() {
             off += 1;
             if worst.as_ref().is_none_or(|(_, w)| d.relative_error > w.relative_error) {
@@ -306,6 +317,15 @@ pub fn synapse_weights(
         }
         report.deviations.push(d);
     }
+    if dropped.0 > 0 {
+        report.deviations.push(Deviation {
+            element: format!("{element} ({} of {} synapses dropped: their weights round to 0)", dropped.0, list.len()),
+            parameter: "largest dropped weight",
+            requested: dropped.1,
+            achieved: 0.0,
+            relative_error: 1.0,
+        });
+    }
     Ok(out)
 }
 
@@ -313,6 +333,21 @@ pub fn synapse_weights(
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn small_weights_are_refused_or_dropped_and_counted() {
+        let syn = |pre, w| Synapse { pre, post: 0, weight: Weight::Float(w), delay: 0 };
+        let list = [syn(0, 1.0), syn(1, 1e-6), syn(2, -2e-6)];
+        let loc = Loc { file: "f.toml".into(), line: 3, column: 1 };
+        let mut r = Report::default();
+        let e = synapse_weights(&list, 64.0, "c", &loc, SmallWeights::Error, &mut r).unwrap_err();
+        assert!(e.element.contains("synapse 2 (1 → 0)") && e.rule.contains("rounds to 0"), "{e}");
+        let w = synapse_weights(&list, 64.0, "c", &loc, SmallWeights::Drop, &mut r).unwrap();
+        assert_eq!(w.iter().map(Option::is_some).collect::<Vec<_>>(), [true, false, false]);
+        let d = r.deviations.last().expect("the dropped synapses are reported");
+        assert!(d.element.contains("2 of 3 synapses dropped"), "{}", d.element);
+        assert_eq!((d.requested, d.achieved), (2e-6, 0.0));
+    }
 
     #[test]
     fn decays_map_to_registers() {

@@ -140,6 +140,19 @@ struct ConnectionSpec {
     synapses: Option<Vec<Spanned<Vec<f64>>>>,
     /// Explicit synapses from a `.npy` or `.npz` file next to the netlist.
     weights: Option<Spanned<String>>,
+    /// What to do with explicit physical weights that round to 0.
+    small_weights: Option<SmallWeights>,
+}
+
+/// What becomes of an explicit physical weight too small for the chip.
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SmallWeights {
+    /// Refuse the netlist, naming the synapse.
+    #[default]
+    Error,
+    /// Leave the synapse out, counted in the report.
+    Drop,
 }
 
 /// Which source neurons reach which targets.
@@ -321,6 +334,8 @@ pub struct Connection {
     pub loc: Loc,
     /// `connection N` in its file, for messages.
     pub label: String,
+    /// What becomes of explicit physical weights that round to 0.
+    pub small_weights: SmallWeights,
 }
 
 impl Connection {
@@ -470,6 +485,12 @@ pub fn load_with(path: &Path, read: ReadFile) -> Result<Network, NetlistError> {
 /// Parses netlist text as if read from `path`; instances and weight files
 /// resolve relative to `path`'s directory, on disk.
 pub fn parse_str(path: &Path, text: &str) -> Result<Network, NetlistError> {
+    parse_str_with(path, text, &read_disk)
+}
+
+/// Like [`parse_str`], reading the files it names (instances, weight files)
+/// through `read`.
+pub fn parse_str_with(path: &Path, text: &str, read: ReadFile) -> Result<Network, NetlistError> {
     if text.len() as u64 > MAX_NETLIST_BYTES {
         return Err(NetlistError::new(
             &whole_file(path),
@@ -478,7 +499,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Network, NetlistError> {
         ));
     }
     let mut net = Network::empty(path);
-    Resolver::new(&mut net, &read_disk).text(path, text, "", true, &mut vec![path.to_path_buf()])?;
+    Resolver::new(&mut net, read).text(path, text, "", true, &mut vec![path.to_path_buf()])?;
     finish(net)
 }
 
@@ -992,7 +1013,11 @@ impl<'a> Resolver<'a> {
                 self.synapses
             )));
         }
-        self.net.connections.push(Connection { from, to, wiring, delay, loc, label });
+        let small_weights = cs.small_weights.unwrap_or_default();
+        if small_weights == SmallWeights::Drop && !(explicit && cs.weight_exp.is_none()) {
+            return Err(err("small_weights = \"drop\" applies to explicit synapses with physical weights".into()));
+        }
+        self.net.connections.push(Connection { from, to, wiring, delay, loc, label, small_weights });
         Ok(())
     }
 

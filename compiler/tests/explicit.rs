@@ -101,3 +101,20 @@ fn nxsdk_decays_take_their_documented_ranges() {
     assert!(e.rule.starts_with("decay_v = 4096 is outside 0..=4095"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn small_weights_drop_leaves_out_only_what_rounds_to_zero() {
+    let dir = scratch("small");
+    let base = "[network]\nname = \"x\"\n[[population]]\nname = \"a\"\nsize = 2\nthreshold = 1.0\n\
+                [[population]]\nname = \"b\"\nsize = 2\nthreshold = 1.0\n[[connection]]\nfrom = \"a\"\nto = \"b\"\n";
+    let list = "synapses = [[0, 0, 0.5], [1, 1, 1e-9]]\n";
+    let e = compile(&dir, &format!("{base}{list}")).unwrap_err();
+    assert!(e.rule.contains("rounds to 0"), "{e}");
+    let img = compile(&dir, &format!("{base}{list}small_weights = \"drop\"\n")).unwrap();
+    assert_eq!(compiler::report::report(&img).connections, 1);
+    let e = compile(&dir, &format!("{base}weight = 0.5\nsmall_weights = \"drop\"\n")).unwrap_err();
+    assert!(e.rule.contains("applies to explicit synapses"), "{e}");
+    let e = compile(&dir, &format!("{base}{list}small_weights = \"keep\"\n")).unwrap_err();
+    assert!(e.rule.contains("unknown variant"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

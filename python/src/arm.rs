@@ -1,0 +1,233 @@
+//! The arms and the closed loop from Python: `run` (one movement, as
+//! `host run` drives it, over the embedded link) and `experiment` (the
+//! paper's experiments, the movement suite).
+
+use std::path::PathBuf;
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use host::experiment::{Arm, Bench};
+use host::run::{ControllerKind, Trajectory};
+
+use crate::errors;
+use crate::image::to_py;
+
+fn load_controllers(path: Option<PathBuf>) -> PyResult<host::config::Controllers> {
+    match path {
+        None => Ok(host::config::shipped()),
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(&p).map_err(|e| PyValueError::new_err(format!("{}: {e}", p.display())))?;
+            host::config::Controllers::parse(&text, &p.display().to_string()).map_err(PyValueError::new_err)
+        }
+    }
+}
+
+fn arm_named(arm: &str) -> PyResult<Arm> {
+    match arm {
+        "jaco" => Ok(Arm::Jaco),
+        "reacher" => Ok(Arm::Reacher),
+        _ => Err(PyValueError::new_err(format!("arm '{arm}' is not 'jaco' or 'reacher'"))),
+    }
+}
+
+/// The controller named as on `host run --controller`, with ablations.
+fn controller_named(name: &str, ablate: &[String]) -> PyResult<ControllerKind> {
+    let kind = host::suite::CONTROLLERS.iter().find(|k| k.name() == name).copied().ok_or_else(|| {
+        let names: Vec<_> = host::suite::CONTROLLERS.iter().map(|k| k.name()).collect();
+        PyValueError::new_err(format!("controller '{name}' is not one of {}", names.join(", ")))
+    })?;
+    if ablate.is_empty() {
+        return Ok(kind);
+    }
+    let mut ab = host::snn_cpu::Ablation::default();
+    for a in ablate {
+        match a.as_str() {
+            "psi" => ab.psi = true,
+            "facilitation" => ab.facilitation = true,
+            _ => return Err(PyValueError::new_err(format!("ablate '{a}' is not 'psi' or 'facilitation'"))),
+        }
+    }
+    match kind {
+        ControllerKind::SnnCpu(_) => Ok(ControllerKind::SnnCpu(ab)),
+        _ => Err(PyValueError::new_err("ablate applies to controller 'snn-cpu'")),
+    }
+}
+
+/// Joint targets of N values, each finite.
+fn joints<const N: usize>(values: &[f64]) -> PyResult<[f64; N]> {
+    let a: [f64; N] = values
+        .try_into()
+        .map_err(|_| PyValueError::new_err(format!("{} joint targets given; the arm has {N} joints", values.len())))?;
+    if let Some(x) = a.iter().find(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("joint target {x} is not a finite number")));
+    }
+    Ok(a)
+}
+
+fn ee_point(x: &[f64]) -> PyResult<[f64; 3]> {
+    let p: [f64; 3] =
+        x.try_into().map_err(|_| PyValueError::new_err("an end-effector target is three numbers (x, y, z), m"))?;
+    if p.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err("an end-effector target's coordinates must be finite"));
+    }
+    Ok(p)
+}
+
+fn rows<'py>(py: Python<'py>, rows: &[Vec<f64>], width: usize) -> Bound<'py, PyAny> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    Array2::from_shape_vec((rows.len(), width), flat).expect("rows of equal width").into_pyarray(py).into_any()
+}
+
+fn trajectory<'py>(
+    py: Python<'py>,
+    rec: Trajectory,
+    metrics: &host::run::Metrics,
+    n: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", PyArray1::from_vec(py, rec.t))?;
+    d.set_item("q", rows(py, &rec.q, n))?;
+    d.set_item("qd", rows(py, &rec.qd, n))?;
+    let ee: Vec<Vec<f64>> = rec.ee.iter().map(|p| p.to_vec()).collect();
+    d.set_item("ee", rows(py, &ee, 3))?;
+    d.set_item("command", rows(py, &rec.command, n))?;
+    d.set_item("target", rows(py, &rec.target_now, n))?;
+    d.set_item("ee_goal", rec.ee_goal.to_vec())?;
+    let spikes: Vec<i64> = rec.spikes.iter().flat_map(|&(s, p, c)| [i64::from(s), p as i64, i64::from(c)]).collect();
+    let spikes = Array2::from_shape_vec((rec.spikes.len(), 3), spikes).expect("three columns");
+    d.set_item("spikes", spikes.into_pyarray(py))?;
+    d.set_item("probes", rec.probes)?;
+    d.set_item("chip_latency_ps", rec.chip_latency_ps)?;
+    d.set_item("chip_energy_fj", rec.chip_energy_fj)?;
+    d.set_item("metrics", to_py(py, metrics)?)?;
+    Ok(d)
+}
+
+/// Runs one movement through the closed loop, as `host run` does with the
+/// embedded chip, and returns the trajectory as arrays.
+///
+/// `arm`: `"jaco"` or `"reacher"`; `controller`: `"snn-chip"`, `"snn-cpu"`,
+/// `"pid"` or `"pid-joint"`. The target is `targets` (joint angles, rad),
+/// or `ee_target` (x, y, z in m, through inverse kinematics), or by default
+/// the paper's step (Jaco: joint 1 by 0.5 rad; Reacher: shoulder to 0.5
+/// rad). `seconds` defaults to 3. `controllers` is a controllers file
+/// (default: the shipped parameters). `ablate` lists mechanisms removed from
+/// `snn-cpu` (`"psi"`, `"facilitation"`).
+///
+/// Returns a dict: `t` (n,), `q`, `qd`, `command`, `target` (n, joints),
+/// `ee` (n, 3), `ee_goal`, `spikes` (m, 3: step, probe, count), `probes`,
+/// `chip_latency_ps`, `chip_energy_fj` and `metrics` (as `metrics.json`).
+#[pyfunction]
+#[pyo3(signature = (arm = "jaco", controller = "snn-chip", targets = None, ee_target = None, seconds = 3.0,
+                    controllers = None, ablate = Vec::new()))]
+#[allow(clippy::too_many_arguments)]
+pub fn run<'py>(
+    py: Python<'py>,
+    arm: &str,
+    controller: &str,
+    targets: Option<Vec<f64>>,
+    ee_target: Option<Vec<f64>>,
+    seconds: f64,
+    controllers: Option<PathBuf>,
+    ablate: Vec<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    if !(seconds > 0.0 && seconds <= 300.0) {
+        return Err(PyValueError::new_err(format!("seconds must be in (0, 300], not {seconds}")));
+    }
+    if targets.is_some() && ee_target.is_some() {
+        return Err(PyValueError::new_err("give targets or ee_target, not both"));
+    }
+    let kind = controller_named(controller, &ablate)?;
+    let ctl = load_controllers(controllers)?;
+    let arm = arm_named(arm)?;
+    let host_err = |e: host::run::HostError| errors::chip(e);
+    let bench = py.detach(|| Bench::new(ctl)).map_err(host_err)?;
+    match arm {
+        Arm::Jaco => {
+            let start = plant::arms::JACO_START;
+            let goal = match (&targets, &ee_target) {
+                (Some(t), _) => joints::<6>(t)?,
+                (_, Some(x)) => host::targets::jaco_ik(ee_point(x)?, start).map_err(host_err)?,
+                _ => {
+                    let mut g = start;
+                    g[0] += host::experiment::TABLE1_STEP_RAD;
+                    g
+                }
+            };
+            let rec = py.detach(|| bench.jaco(kind, &vec![(0.0, goal)], seconds)).map_err(host_err)?;
+            let m = bench.jaco_metrics(&rec);
+            trajectory(py, rec, &m, 6)
+        }
+        Arm::Reacher => {
+            let goal = match (&targets, &ee_target) {
+                (Some(t), _) => joints::<2>(t)?,
+                (_, Some(x)) => host::targets::reacher_ik(ee_point(x)?).map_err(host_err)?,
+                _ => [0.5, 0.0],
+            };
+            let rec = py.detach(|| bench.reacher(kind, &vec![(0.0, goal)], seconds)).map_err(host_err)?;
+            let m = bench.reacher_metrics(&rec);
+            trajectory(py, rec, &m, 2)
+        }
+    }
+}
+
+/// Runs an experiment, as `host experiment` does, writing its files into
+/// `out`, and returns its results as a dict.
+///
+/// `"paper"`: every experiment of the paper (results.json, figures and the
+/// page results.md in `out`). `"suite"`: the movement suite of `arm` on
+/// `split` (`"tune"` or `"held-out"`) for `controllers_list` (default: all
+/// four), returning its summary and rows.
+#[pyfunction]
+#[pyo3(signature = (which, out, arm = "jaco", split = "held-out", controller = Vec::new(), controllers = None))]
+pub fn experiment<'py>(
+    py: Python<'py>,
+    which: &str,
+    out: PathBuf,
+    arm: &str,
+    split: &str,
+    controller: Vec<String>,
+    controllers: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let host_err = |e: host::run::HostError| errors::chip(e);
+    let bench = {
+        let ctl = load_controllers(controllers)?;
+        py.detach(|| Bench::new(ctl)).map_err(host_err)?
+    };
+    match which {
+        "paper" => {
+            let (results, _) = py
+                .detach(|| -> Result<_, host::run::HostError> {
+                    let (results, runs) = host::results::run_all(&bench, &out, &mut |_| {})?;
+                    host::results::write(&out, Some(&out.join("results.md")), &results, &runs)?;
+                    Ok((results, ()))
+                })
+                .map_err(host_err)?;
+            to_py(py, &results)
+        }
+        "suite" => {
+            let arm = arm_named(arm)?;
+            let split = match split {
+                "tune" => host::suite::Split::Tune,
+                "held-out" => host::suite::Split::HeldOut,
+                _ => return Err(PyValueError::new_err(format!("split '{split}' is not 'tune' or 'held-out'"))),
+            };
+            let kinds: Vec<ControllerKind> = if controller.is_empty() {
+                host::suite::CONTROLLERS.to_vec()
+            } else {
+                controller.iter().map(|c| controller_named(c, &[])).collect::<PyResult<_>>()?
+            };
+            let size = host::suite::Size::DEFAULT;
+            let result = py
+                .detach(|| host::suite::run(&bench, arm, split, size, &kinds, &out, &mut |_| {}))
+                .map_err(host_err)?;
+            to_py(py, &result)
+        }
+        _ => Err(PyValueError::new_err(format!("experiment '{which}' is not 'paper' or 'suite'"))),
+    }
+}

@@ -1,0 +1,72 @@
+"""The link from Python against a real `chipemu serve`, and the closed loop."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import chipemu
+from conftest import binary
+
+
+def frames(n, ports, seed=3):
+    rng = np.random.default_rng(seed)
+    return [rng.integers(0, 4096, len(ports)) for _ in range(n)]
+
+
+def test_ipc_link_gives_the_embedded_links_counts(server, tmp_path):
+    img = chipemu.shipped("jaco")
+    path = tmp_path / "jaco.img"
+    img.save(str(path))
+    ipc = chipemu.IpcLink(server, str(path))
+    emb = chipemu.EmbeddedLink(img)
+    assert ipc.bias_ports == emb.bias_ports == img.bias_ports
+    total = 0
+    for f in frames(40, img.bias_ports):
+        a, b = ipc.exchange(f, exp=3, steps=3), emb.exchange(f, exp=3, steps=3)
+        np.testing.assert_array_equal(a, b)
+        total += int(a.sum())
+    assert total > 0, "the motor neurons fire"
+    assert ipc.time_step == emb.time_step == 120
+    counts = ipc.exchange({img.bias_ports[0]: 50})
+    assert counts.shape == (len(img.spike_probes),) and counts.dtype == np.uint32
+    with pytest.raises(KeyError, match="not a bias port"):
+        ipc.exchange({"nope": 1})
+    with pytest.raises(ValueError, match="bias ports"):
+        ipc.exchange([1, 2, 3])
+    with pytest.raises(chipemu.LinkError, match="refused"):
+        ipc.exchange(np.zeros(24, dtype=np.int64), steps=0)
+    ipc.reset()
+    assert int(ipc.exchange(np.zeros(24, dtype=np.int64)).sum()) == 0
+
+
+def test_a_missing_server_is_a_clear_error(tmp_path):
+    path = tmp_path / "j.img"
+    chipemu.shipped("jaco").save(str(path))
+    with pytest.raises(chipemu.LinkError, match="no-such-board"):
+        chipemu.IpcLink("no-such-board-for-pytest", str(path))
+
+
+def test_run_matches_host_run(tmp_path):
+    rec = chipemu.run(arm="jaco", controller="snn-chip", seconds=1.0)
+    subprocess.run([str(binary("host")), "run", "--arm", "jaco", "--duration", "1", "--out", str(tmp_path)],
+                   check=True, capture_output=True)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert rec["metrics"] == metrics
+    assert rec["q"].shape == (len(rec["t"]), 6) and rec["ee"].shape[1] == 3
+    assert rec["spikes"].shape[1] == 3 and rec["probes"] == chipemu.shipped("jaco").spike_probes
+    assert rec["q"][-1, 0] > rec["q"][0, 0] + 0.3, "joint 1 moves toward its 0.5 rad step"
+
+
+def test_run_checks_its_arguments():
+    with pytest.raises(ValueError, match="controller"):
+        chipemu.run(controller="nope")
+    with pytest.raises(ValueError, match="2 joints"):
+        chipemu.run(arm="reacher", targets=[0.1])
+    with pytest.raises(ValueError, match="seconds"):
+        chipemu.run(seconds=float("nan"))
+    with pytest.raises(ValueError, match="snn-cpu"):
+        chipemu.run(controller="pid", ablate=["psi"])
+    r = chipemu.run(arm="reacher", controller="snn-cpu", targets=[0.3, 0.1], seconds=0.5)
+    assert r["q"].shape[1] == 2

@@ -1,0 +1,139 @@
+"""NIR import: graphs built with the reference `nir` package, run on the
+chip and compared spike for spike with a float64 simulation of the same
+discretised NIR equations.
+
+Agreement measure: the fraction of (step, neuron) bins where the chip and
+the float simulation agree on spiking, and the relative difference of total
+spike counts. The only difference between the two is the chip's integer
+arithmetic: weights rounded to 8-bit mantissas (≤ 1/256 relative, more for
+the smallest weights, dropped below the resolution), decays to 1/4096, and
+v truncated each step. Over a few hundred steps that moves a few spikes by a
+step, so we expect ≥ 97 % of bins to agree and totals within 5 %.
+"""
+
+import numpy as np
+import pytest
+
+nir = pytest.importorskip("nir")
+
+import chipemu  # noqa: E402
+import chipemu.nir as cn  # noqa: E402
+
+
+def two_layer(seed=0, n_in=20, n_h=30, n_o=10):
+    rng = np.random.default_rng(seed)
+    g = nir.NIRGraph(
+        nodes={
+            "input": nir.Input(input_type=np.array([n_in])),
+            "fc1": nir.Affine(weight=rng.normal(0, 0.6, (n_h, n_in)), bias=np.zeros(n_h)),
+            "lif1": nir.CubaLIF(tau_syn=np.full(n_h, 5e-3), tau_mem=np.full(n_h, 20e-3), r=np.full(n_h, 20.0),
+                                v_leak=np.zeros(n_h), v_threshold=np.ones(n_h), w_in=np.ones(n_h)),
+            "fc2": nir.Linear(weight=rng.normal(0, 0.5, (n_o, n_h))),
+            "lif2": nir.LIF(tau=np.full(n_o, 10e-3), r=np.full(n_o, 10.0), v_leak=np.zeros(n_o),
+                            v_threshold=np.ones(n_o)),
+            "output": nir.Output(output_type=np.array([n_o])),
+        },
+        edges=[("input", "fc1"), ("fc1", "lif1"), ("lif1", "fc2"), ("fc2", "lif2"), ("lif2", "output")],
+    )
+    x = (rng.random((300, n_in)) < 0.1).astype(int)
+    return g, x
+
+
+def agreement(conv, nodes, steps):
+    sim = cn.simulate(conv, steps)
+    chip = chipemu.Chip(conv.network.compile())
+    got = chip.run(steps, probe=[p for n in nodes for p, _ in conv.populations[n]], fields=["spikes"])["spikes"]
+    want = np.concatenate([sim[n] for n in nodes], axis=1)
+    return (got == want).mean(), abs(got.sum() - want.sum()) / max(want.sum(), 1), int(want.sum())
+
+
+@pytest.mark.parametrize("method", ["euler", "exp"])
+def test_cuba_and_lif_layers_agree_with_the_float_equations(method):
+    g, x = two_layer()
+    conv = cn.convert(g, dt=1e-3, method=method, input_spikes={"input": x})
+    same, count_err, total = agreement(conv, ["lif1", "lif2"], 305)
+    assert total > 500, "the network is active"
+    assert same >= 0.97 and count_err <= 0.05, (same, count_err)
+
+
+def test_if_threshold_scale_flatten_and_biases():
+    rng = np.random.default_rng(1)
+    n = 16
+    g = nir.NIRGraph(
+        nodes={
+            "input": nir.Input(input_type=np.array([n])),
+            "flat": nir.Flatten(input_type={"input": np.array([n])}, start_dim=0),
+            "fc": nir.Affine(weight=rng.uniform(0, 0.4, (n, n)), bias=np.full(n, 0.02)),
+            "scale": nir.Scale(scale=np.linspace(0.5, 1.5, n)),
+            "if1": nir.IF(r=np.full(n, 1000.0), v_threshold=np.full(n, 1.0)),
+            "fc2": nir.Linear(weight=np.eye(n) * 1.5),
+            "thr": nir.Threshold(threshold=np.full(n, 1.0)),
+            "output": nir.Output(output_type=np.array([n])),
+        },
+        edges=[("input", "flat"), ("flat", "fc"), ("fc", "scale"), ("scale", "if1"), ("if1", "fc2"),
+               ("fc2", "thr"), ("thr", "output")],
+    )
+    x = (rng.random((200, n)) < 0.2).astype(int)
+    conv = cn.convert(g, dt=1e-3, input_spikes={"input": x})
+    same, count_err, total = agreement(conv, ["if1", "thr"], 205)
+    assert total > 100 and same >= 0.97 and count_err <= 0.05, (same, count_err, total)
+
+
+def test_conv2d_is_flattened_to_sparse_weights():
+    rng = np.random.default_rng(2)
+    w = rng.normal(0, 0.8, (2, 1, 3, 3))
+    g = nir.NIRGraph(
+        nodes={
+            "input": nir.Input(input_type=np.array([1, 6, 6])),
+            "conv": nir.Conv2d(input_shape=(6, 6), weight=w, stride=1, padding=1, dilation=1, groups=1,
+                               bias=np.zeros(2)),
+            "lif": nir.LIF(tau=np.full((2, 6, 6), 10e-3), r=np.full((2, 6, 6), 10.0), v_leak=np.zeros((2, 6, 6)),
+                           v_threshold=np.ones((2, 6, 6))),
+            "output": nir.Output(output_type=np.array([2, 6, 6])),
+        },
+        edges=[("input", "conv"), ("conv", "lif"), ("lif", "output")],
+    )
+    # The flattened matrix equals a direct convolution of each unit input.
+    m, _ = cn._conv_matrix(g.nodes["conv"], "conv")
+    img = np.zeros((1, 6, 6))
+    img[0, 2, 3] = 1.0
+    direct = np.zeros((2, 6, 6))
+    pad = np.pad(img, ((0, 0), (1, 1), (1, 1)))
+    for co in range(2):
+        for y in range(6):
+            for xx in range(6):
+                direct[co, y, xx] = (pad[0, y:y + 3, xx:xx + 3] * w[co, 0]).sum()
+    np.testing.assert_allclose(m @ img.reshape(-1), direct.reshape(-1))
+    x = (rng.random((150, 36)) < 0.15).astype(int)
+    conv = cn.convert(g, dt=1e-3, input_spikes={"input": x})
+    same, count_err, total = agreement(conv, ["lif"], 155)
+    assert total > 50 and same >= 0.97 and count_err <= 0.05, (same, count_err, total)
+
+
+def test_files_written_by_nir_load_and_import(tmp_path):
+    g, x = two_layer(seed=4)
+    path = tmp_path / "model.nir"
+    nir.write(str(path), g)
+    img = cn.load(str(path))
+    assert img.n_compartments == 40
+    assert cn.main([str(path), "-o", str(tmp_path / "net.toml")]) == 0
+    assert chipemu.compile(tmp_path / "net.toml") == img
+    assert cn.main([str(path), "-o", str(tmp_path / "m.img")]) == 0
+    assert chipemu.Image.load(str(tmp_path / "m.img")) == img
+
+
+def test_unmappable_graphs_are_refused_by_name():
+    g, _ = two_layer()
+    g.nodes["lif2"] = nir.LI(tau=np.full(10, 1e-2), r=np.ones(10), v_leak=np.zeros(10))
+    g.nodes["after"] = nir.LIF(tau=np.full(10, 1e-2), r=np.ones(10), v_leak=np.zeros(10), v_threshold=np.ones(10))
+    g.edges.append(("lif2", "after"))
+    with pytest.raises(cn.NirError, match="'lif2' .*does not spike"):
+        cn.convert(g)
+    g2, _ = two_layer()
+    g2.nodes["pool"] = nir.SumPool2d(kernel_size=np.array([2, 2]), stride=np.array([2, 2]), padding=np.array([0, 0]))
+    with pytest.raises(cn.NirError, match="'pool' \\(SumPool2d\\) has no chip mapping"):
+        cn.convert(g2)
+    with pytest.raises(cn.NirError, match="dt = 0.1 exceeds"):
+        cn.convert(two_layer()[0], dt=0.1)
+    with pytest.raises(cn.NirError, match="spikes have shape"):
+        cn.convert(two_layer()[0], input_spikes={"input": np.zeros((10, 3))})
