@@ -231,3 +231,25 @@ pub fn experiment<'py>(
         _ => Err(PyValueError::new_err(format!("experiment '{which}' is not 'paper' or 'suite'"))),
     }
 }
+
+/// The controllers' parameters (host/controllers.toml, or the file at
+/// `path`) as a dict: per arm, the joint-space PID gains and the SNN's
+/// settings (angle step, encoding gains, the CPU network's weights).
+#[pyfunction]
+#[pyo3(signature = (path = None))]
+pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Bound<'py, PyAny>> {
+    to_py(py, &load_controllers(path)?)
+}
+
+/// Reacher's torque impulse per E/F spike, N·m over one 1 ms plant step,
+/// per joint: the paper's calibration, as `host run --arm reacher` uses it
+/// (for the shipped angle step, or `angle_step_rad`).
+#[pyfunction]
+#[pyo3(signature = (angle_step_rad = None))]
+pub fn reacher_torque_per_spike(angle_step_rad: Option<f64>) -> PyResult<[f64; 2]> {
+    let step = angle_step_rad.unwrap_or(host::config::shipped().reacher.snn.angle_step_rad);
+    if !(step.is_finite() && step > 0.0 && step < 1.0) {
+        return Err(PyValueError::new_err(format!("angle_step_rad must be in (0, 1) rad, not {step}")));
+    }
+    Ok(host::run::calibrate_reacher(step))
+}

@@ -28,6 +28,8 @@ fn _chipemu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(chip::probe_benchmark_rust, m)?)?;
     m.add_function(wrap_pyfunction!(arm::run, m)?)?;
     m.add_function(wrap_pyfunction!(arm::experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(arm::controllers, m)?)?;
+    m.add_function(wrap_pyfunction!(arm::reacher_torque_per_spike, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

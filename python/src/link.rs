@@ -46,30 +46,29 @@ impl Ports {
 
     /// A frame from `biases`: one mantissa per bias port in port order (a
     /// sequence or int array), or a dict from port name to mantissa.
-    fn frame(&mut self, biases: &Bound<'_, PyAny>, exp: i64, steps: u32) -> PyResult<BiasFrame> {
-        if !(0..=i64::from(chip::spec::BIAS_EXP_MAX)).contains(&exp) {
-            return Err(PyValueError::new_err(format!("bias exponent {exp} is outside 0–7")));
-        }
-        let entry = |cx: u32, mant: i64| -> PyResult<BiasEntry> {
+    fn frame(&mut self, biases: &Bound<'_, PyAny>, exp: &Bound<'_, PyAny>, steps: u32) -> PyResult<BiasFrame> {
+        let entry = |cx: u32, mant: i64, exp: i64| -> PyResult<BiasEntry> {
             if mant.abs() > i64::from(chip::spec::BIAS_MANT_MAX) {
                 return Err(PyValueError::new_err(format!("bias mantissa {mant} is outside ±4095")));
             }
+            if !(0..=i64::from(chip::spec::BIAS_EXP_MAX)).contains(&exp) {
+                return Err(PyValueError::new_err(format!("bias exponent {exp} is outside 0–7")));
+            }
             Ok(BiasEntry { cx, mant: mant as i32, exp: exp as u32 })
         };
-        let mut entries = Vec::with_capacity(self.bias.len());
-        if let Ok(d) = biases.cast::<PyDict>() {
+        // Mantissas (and exponents) per port, in the order of `cxs`.
+        let (cxs, mants): (Vec<u32>, Vec<i64>) = if let Ok(d) = biases.cast::<PyDict>() {
+            let mut pairs = Vec::with_capacity(d.len());
             for (k, v) in d.iter() {
                 let name: String = k.extract()?;
                 let cx = self.bias.iter().find(|(n, _)| *n == name).map(|p| p.1).ok_or_else(|| {
                     PyKeyError::new_err(format!("'{name}' is not a bias port; the ports are {:?}", self.names()))
                 })?;
-                entries.push(entry(cx, v.extract()?)?);
+                pairs.push((cx, v.extract::<i64>()?));
             }
+            pairs.into_iter().unzip()
         } else {
-            let values: Vec<i64> = match biases.extract::<PyReadonlyArray1<'_, i64>>() {
-                Ok(a) => a.as_slice()?.to_vec(),
-                Err(_) => biases.extract()?,
-            };
+            let values = ints(biases)?;
             if values.len() != self.bias.len() {
                 return Err(PyValueError::new_err(format!(
                     "{} biases given; the image has {} bias ports",
@@ -77,10 +76,17 @@ impl Ports {
                     self.bias.len()
                 )));
             }
-            for ((_, cx), &m) in self.bias.iter().zip(&values) {
-                entries.push(entry(*cx, m)?);
-            }
+            (self.bias.iter().map(|p| p.1).collect(), values)
+        };
+        let exps = match exp.extract::<i64>() {
+            Ok(e) => vec![e; mants.len()],
+            Err(_) => ints(exp)?,
+        };
+        if exps.len() != mants.len() {
+            return Err(PyValueError::new_err(format!("{} exponents given for {} biases", exps.len(), mants.len())));
         }
+        let entries =
+            cxs.iter().zip(&mants).zip(&exps).map(|((&c, &m), &e)| entry(c, m, e)).collect::<PyResult<Vec<_>>>()?;
         self.seq = self.seq.wrapping_add(1);
         Ok(BiasFrame::new(self.seq, steps, &entries))
     }
@@ -103,6 +109,14 @@ impl Ports {
 }
 
 /// The methods both link classes share, after each one's constructor.
+/// Integers from an int64 array or any sequence of ints.
+fn ints(x: &Bound<'_, PyAny>) -> PyResult<Vec<i64>> {
+    match x.extract::<PyReadonlyArray1<'_, i64>>() {
+        Ok(a) => Ok(a.as_slice()?.to_vec()),
+        Err(_) => x.extract(),
+    }
+}
+
 macro_rules! link_class {
     ($ty:ident, $new:item) => {
         #[pymethods]
@@ -113,16 +127,17 @@ macro_rules! link_class {
             /// count of every spike probe over them (uint32, probe order).
             /// `biases`: one mantissa per bias port in port order, or a dict
             /// from port name to mantissa for some of them; `exp` is the
-            /// bias exponent of them all.
-            #[pyo3(signature = (biases, exp = 0, steps = 1))]
+            /// bias exponent of them all, or one per bias in the same order.
+            #[pyo3(signature = (biases, exp = None, steps = 1))]
             fn exchange<'py>(
                 &mut self,
                 py: Python<'py>,
                 biases: &Bound<'py, PyAny>,
-                exp: i64,
+                exp: Option<&Bound<'py, PyAny>>,
                 steps: u32,
             ) -> PyResult<Bound<'py, PyArray1<u32>>> {
-                let frame = self.ports.frame(biases, exp, steps)?;
+                let zero = 0i64.into_pyobject(py)?.into_any();
+                let frame = self.ports.frame(biases, exp.unwrap_or(&zero), steps)?;
                 let link = &mut self.link;
                 self.ports.exchange(py, &frame, |f| Self::round_trip(py, link, f))
             }
