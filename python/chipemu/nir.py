@@ -458,6 +458,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dt", type=float, default=1e-3, help="timestep in the graph's time unit (default 1e-3)")
     p.add_argument("--method", choices=("euler", "exp"), default="euler", help="discretisation (default euler)")
     a = p.parse_args(argv)
+    if not Path(a.model).is_file():
+        print(f"chipemu.nir: error: {a.model}: no such file", file=sys.stderr)
+        return 2
     try:
         conv = convert(a.model, dt=a.dt, method=a.method)
         out = Path(a.out)

@@ -164,7 +164,8 @@ impl Chip {
     /// (steps, k) int32 arrays, one per field in `fields` (`u`, `v`,
     /// `spikes`), row t holding the state after step t + 1 of this run;
     /// without, returns None.
-    #[pyo3(signature = (steps, probe = None, fields = vec!["u".to_string(), "v".to_string(), "spikes".to_string()]))]
+    #[pyo3(signature = (steps, probe = None, fields = vec!["u".to_string(), "v".to_string(), "spikes".to_string()]),
+           text_signature = "(self, steps, probe=None, fields=('u', 'v', 'spikes'))")]
     fn run<'py>(
         &mut self,
         py: Python<'py>,

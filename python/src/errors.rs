@@ -5,7 +5,7 @@ use pyo3::exceptions::{PyConnectionError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 pyo3::create_exception!(
-    _chipemu,
+    chipemu,
     NetlistError,
     PyValueError,
     "A netlist that cannot be compiled. Attributes: file, line, column (1-based; \
@@ -13,14 +13,14 @@ pyo3::create_exception!(
      (the rule it broke, as a sentence)."
 );
 pyo3::create_exception!(
-    _chipemu,
+    chipemu,
     ChipError,
     PyRuntimeError,
     "The chip refused something: an image that does not validate, an address it \
      does not have, a SNIP or channel fault."
 );
 pyo3::create_exception!(
-    _chipemu,
+    chipemu,
     LinkError,
     PyConnectionError,
     "The host–chip link failed: no server on the board, a refused frame, a server \

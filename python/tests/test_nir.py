@@ -122,6 +122,30 @@ def test_files_written_by_nir_load_and_import(tmp_path):
     assert chipemu.Image.load(str(tmp_path / "m.img")) == img
 
 
+def test_netlist_import_runs_the_importer(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from conftest import binary
+
+    g, _ = two_layer(seed=5)
+    nir.write(str(tmp_path / "model.nir"), g)
+    env = dict(os.environ, CHIPEMU_PYTHON=sys.executable)
+    run = lambda *args: subprocess.run([str(binary("netlist")), "import", *map(str, args)], env=env,
+                                       capture_output=True, text=True)
+    r = run(tmp_path / "model.nir", "-o", tmp_path / "net" / "model.toml")
+    assert r.returncode == 0, r.stderr
+    assert chipemu.compile(tmp_path / "net" / "model.toml") == cn.load(tmp_path / "model.nir")
+    r = run(tmp_path / "missing.nir", "-o", tmp_path / "x.img")
+    assert r.returncode == 2 and "missing.nir: no such file" in r.stderr
+    r = run(tmp_path / "model.nir", "-o", tmp_path / "x.txt")
+    assert r.returncode == 2 and ".toml netlist or an .img" in r.stderr
+    env["CHIPEMU_PYTHON"] = "/nonexistent/python"
+    r = run(tmp_path / "model.nir", "-o", tmp_path / "x.img")
+    assert r.returncode == 2 and "CHIPEMU_PYTHON" in r.stderr
+
+
 def test_unmappable_graphs_are_refused_by_name():
     g, _ = two_layer()
     g.nodes["lif2"] = nir.LI(tau=np.full(10, 1e-2), r=np.ones(10), v_leak=np.zeros(10))

@@ -43,6 +43,23 @@ enum Command {
         #[arg(short, long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Import a NIR graph (snnTorch, Norse, Sinabs, Rockpool, Lava-DL,
+    /// nengo) as a netlist with its weight files, or as an image. Runs the
+    /// chipemu Python package's importer (`pip install './python[nir]'`),
+    /// with $CHIPEMU_PYTHON or python3.
+    Import {
+        /// The NIR file (HDF5, as `nir.write` makes).
+        model: PathBuf,
+        /// NET.toml (weight files are written beside it) or IMAGE.img.
+        #[arg(short, long, value_name = "OUT")]
+        out: PathBuf,
+        /// Timestep in the graph's time unit (seconds for the exporters above).
+        #[arg(long, default_value_t = 1e-3)]
+        dt: f64,
+        /// How the equations are discretised: forward Euler, or exact exponential factors.
+        #[arg(long, value_parser = ["euler", "exp"], default_value = "euler")]
+        method: String,
+    },
     /// Per-core and total resources of a netlist or an image, and every
     /// port, probe and named compartment.
     Report {
@@ -80,6 +97,37 @@ fn is_image(path: &Path) -> Result<bool> {
     Ok(head[..n] == chip::image::MAGIC)
 }
 
+/// `netlist import`: the Python package's NIR importer, which reads the
+/// HDF5 file with the reference `nir` package.
+fn import(model: &Path, target: &Path, dt: f64, method: &str) -> Result<()> {
+    if !(dt.is_finite() && dt > 0.0) {
+        anyhow::bail!("--dt must be a positive number of the graph's time unit, not {dt}");
+    }
+    let python = std::env::var_os("CHIPEMU_PYTHON").unwrap_or_else(|| "python3".into());
+    let check = std::process::Command::new(&python).args(["-c", "import chipemu.nir, nir"]).output();
+    match check {
+        Err(e) => anyhow::bail!("cannot run {} ({e}); set CHIPEMU_PYTHON to a Python with chipemu", python.to_string_lossy()),
+        Ok(o) if !o.status.success() => anyhow::bail!(
+            "{} cannot import chipemu.nir and nir; install them with `pip install './python[nir]'` in the \
+             checkout, or set CHIPEMU_PYTHON to a Python that has them",
+            python.to_string_lossy()
+        ),
+        Ok(_) => {}
+    }
+    let status = std::process::Command::new(&python)
+        .args(["-m", "chipemu.nir"])
+        .arg(model)
+        .arg("-o")
+        .arg(target)
+        .args(["--dt", &dt.to_string(), "--method", method])
+        .status()
+        .with_context(|| format!("running {}", python.to_string_lossy()))?;
+    if !status.success() {
+        anyhow::bail!("{}: not imported (see above)", model.display());
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     let mut out = io::stdout().lock();
     match cli.command {
@@ -107,6 +155,7 @@ fn run(cli: Cli) -> Result<()> {
                 writeln!(out, "{}", p.display())?;
             }
         }
+        Command::Import { model, out: target, dt, method } => import(&model, &target, dt, &method)?,
         Command::Report { file, json } => {
             let image = if is_image(&file)? {
                 chip::Image::load_for(&file, &chip::SnipRegistry::builtin())?
