@@ -161,3 +161,33 @@ def test_unmappable_graphs_are_refused_by_name():
         cn.convert(two_layer()[0], dt=0.1)
     with pytest.raises(cn.NirError, match="spikes have shape"):
         cn.convert(two_layer()[0], input_spikes={"input": np.zeros((10, 3))})
+
+
+def test_li_readout_voltage_follows_the_float_equations():
+    rng = np.random.default_rng(6)
+    n_in, n_o = 12, 3
+    g = nir.NIRGraph(
+        nodes={
+            "input": nir.Input(input_type=np.array([n_in])),
+            "fc": nir.Linear(weight=rng.uniform(0, 1, (n_o, n_in))),
+            "li": nir.LI(tau=np.full(n_o, 20e-3), r=np.full(n_o, 5.0), v_leak=np.zeros(n_o)),
+            "output": nir.Output(output_type=np.array([n_o])),
+        },
+        edges=[("input", "fc"), ("fc", "li"), ("li", "output")],
+    )
+    x = (rng.random((200, n_in)) < 0.2).astype(int)
+    conv = cn.convert(g, dt=1e-3, input_spikes={"input": x})
+    image = conv.network.compile()
+    v = chipemu.Chip(image).run(200, probe="li", fields=["v"])["v"] / image.report()["scale"]
+    want = cn.simulate(conv, 200)["li"]
+    assert want.max() > 0.5, "the readout integrates its input"
+    # v is truncated to an integer every step: the error stays far below 1 %.
+    assert np.abs(v - want).max() <= 0.01 * want.max()
+
+
+def test_experiment_paper_from_python(tmp_path):
+    import json
+
+    results = chipemu.experiment("paper", tmp_path)
+    assert results == json.loads((tmp_path / "results.json").read_text())
+    assert (tmp_path / "results.md").exists() and results["checks"]

@@ -10,7 +10,8 @@ import chipemu
 from chipemu import _chipemu
 
 STUBS = Path(chipemu.__file__).with_name("_chipemu.pyi")
-DOC = Path(__file__).resolve().parents[2] / "docs" / "python.md"
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = [ROOT / "README.md", ROOT / "docs" / "python.md"]
 
 
 def test_stubs_and_module_name_the_same_things():
@@ -34,13 +35,16 @@ def test_every_public_name_is_documented():
 
 
 def test_the_docs_examples_run(tmp_path):
-    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
-    assert blocks, "docs/python.md has python examples"
+    """Every ```python block of the README and docs/python.md, in order, one
+    scope per page (```py blocks need a server and are not run)."""
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
-        scope: dict = {}
-        for b in blocks:
-            exec(compile(b, str(DOC), "exec"), scope)
+        for doc in DOCS:
+            blocks = re.findall(r"```python\n(.*?)```", doc.read_text(), re.S)
+            assert blocks, f"{doc.name} has python examples"
+            scope: dict = {}
+            for b in blocks:
+                exec(compile(b, str(doc), "exec"), scope)
     finally:
         os.chdir(cwd)

@@ -106,7 +106,9 @@ fn import(model: &Path, target: &Path, dt: f64, method: &str) -> Result<()> {
     let python = std::env::var_os("CHIPEMU_PYTHON").unwrap_or_else(|| "python3".into());
     let check = std::process::Command::new(&python).args(["-c", "import chipemu.nir, nir"]).output();
     match check {
-        Err(e) => anyhow::bail!("cannot run {} ({e}); set CHIPEMU_PYTHON to a Python with chipemu", python.to_string_lossy()),
+        Err(e) => {
+            anyhow::bail!("cannot run {} ({e}); set CHIPEMU_PYTHON to a Python with chipemu", python.to_string_lossy())
+        }
         Ok(o) if !o.status.success() => anyhow::bail!(
             "{} cannot import chipemu.nir and nir; install them with `pip install './python[nir]'` in the \
              checkout, or set CHIPEMU_PYTHON to a Python that has them",
