@@ -3,6 +3,7 @@
 //! spiking, pre-learning management, learning, management, barrier.
 
 use crate::core::{Board, CoreConfig, CoreCounts, OverflowLog};
+use crate::distributed::{cmd, op, Comm, Dist};
 use crate::image::{ChannelDir, Image, ImageError, Stimulus, Symbol};
 use crate::shard::Cores;
 use crate::snip::{ChannelError, Channels, MgmtCounts, Phase, RunState, Snip, SnipCtx, SnipError, SnipRegistry};
@@ -103,6 +104,10 @@ pub enum AddrError {
     /// No such input axon.
     #[error("{0} does not exist on this chip")]
     Axon(AxonAddr),
+    /// In a distributed run: a compartment of another rank that rank 0
+    /// does not receive (not in the touch set).
+    #[error("{0} is stepped by rank {1} and is not among the compartments rank 0 receives; probe it (Chip::touch)")]
+    Remote(CxAddr, usize),
 }
 
 /// Where each configured core sits in the chip's core list: the one lookup
@@ -160,6 +165,8 @@ pub struct Chip {
     workers: Option<Workers>,
     mgmt: MgmtCounts,
     timing: Option<Timing>,
+    /// Set when the board is split over ranks (see `distributed`).
+    dist: Option<Dist>,
 }
 
 /// The cost model while it is on: the table, the last step, the run so far.
@@ -208,9 +215,328 @@ impl Chip {
             workers: None,
             mgmt: MgmtCounts::default(),
             timing: None,
+            dist: None,
         };
         chip.set_threads(threads);
         Ok(chip)
+    }
+
+    // ---- a board split over ranks (see `distributed`) ------------------------
+
+    /// Rank 0: sends `image` to every rank and loads its own share. On
+    /// failure the comm comes back with the error.
+    pub(crate) fn lead(
+        image: &Image,
+        registry: &SnipRegistry,
+        mut comm: Box<dyn Comm>,
+    ) -> Result<Chip, (ImageError, Box<dyn Comm>)> {
+        if let Err(e) = image.validate().and_then(|()| registry.check(image)) {
+            return Err((e, comm));
+        }
+        if let Err(e) = crate::distributed::assign(image, comm.size()) {
+            return Err((
+                ImageError::Invalid { element: format!("image '{}'", image.name), rule: e.to_string() },
+                comm,
+            ));
+        }
+        let mut words = vec![cmd::LOAD];
+        crate::distributed::bytes_to_words(&image.to_bytes(), &mut words);
+        comm.broadcast(&mut words);
+        let element = format!("image '{}'", image.name);
+        Chip::join(image, registry, comm).map_err(|(rule, c)| (ImageError::Invalid { element, rule }, c))
+    }
+
+    /// Every rank: loads `image` and keeps the share `assign` gives this rank.
+    pub(crate) fn join(
+        image: &Image,
+        registry: &SnipRegistry,
+        comm: Box<dyn Comm>,
+    ) -> Result<Chip, (String, Box<dyn Comm>)> {
+        let bounds = match crate::distributed::assign(image, comm.size()) {
+            Ok(b) => b,
+            Err(e) => return Err((e.to_string(), comm)),
+        };
+        let mut chip = match Chip::new(image, registry) {
+            Ok(c) => c,
+            Err(e) => return Err((e.to_string(), comm)),
+        };
+        chip.threads = 1;
+        chip.workers = None;
+        chip.cores.reshard_at(&chip.board, &bounds, 0);
+        let touch = crate::distributed::image_touch(image, |cx| chip.core_table.core(cx.core));
+        chip.dist = Some(Dist::new(comm, bounds, touch));
+        Ok(chip)
+    }
+
+    /// The comm of a distributed chip (the other ranks keep waiting for
+    /// rank 0's next command).
+    pub(crate) fn into_comm(mut self) -> Option<Box<dyn Comm>> {
+        self.dist.as_mut().map(Dist::take_comm)
+    }
+
+    pub(crate) fn dist_mut(&mut self) -> &mut Dist {
+        self.dist.as_mut().expect("a distributed chip")
+    }
+
+    /// The ranks this board is split over (1 when it is not).
+    pub fn ranks(&self) -> usize {
+        self.dist.as_ref().map_or(1, |d| d.bounds.len() - 1)
+    }
+
+    /// Wall-clock time this rank has spent in the exchange collectives,
+    /// and the words all ranks sent in the last step's spike exchange (on
+    /// rank 0).
+    pub fn exchange_stats(&self) -> (std::time::Duration, u64) {
+        self.dist.as_ref().map_or((std::time::Duration::ZERO, 0), |d| (d.exchange_time, d.total_exchanged_words))
+    }
+
+    /// Adds `cxs` to the compartments rank 0 receives every step, so that
+    /// the host can read them (probes); a no-op on an undivided board.
+    pub fn touch(&mut self, cxs: &[CxAddr]) -> Result<(), AddrError> {
+        if self.dist.is_none() {
+            return Ok(());
+        }
+        let mut words = vec![cmd::TOUCH];
+        for &cx in cxs {
+            let (c, i) = self.locate(cx)?;
+            words.extend([c as u32, i as u32]);
+        }
+        self.dist_mut().broadcast(&mut words);
+        self.apply_touch(&words[1..]);
+        Ok(())
+    }
+
+    fn apply_touch(&mut self, words: &[u32]) {
+        let d = self.dist_mut();
+        d.touch.extend(words.chunks_exact(2).map(|w| (w[0], w[1] as u16)));
+        d.touch.sort_unstable();
+        d.touch.dedup();
+    }
+
+    /// Brings every compartment's state to rank 0 (for a final state or a
+    /// full dump); a no-op on an undivided board.
+    pub fn sync_all(&mut self) {
+        if self.dist.is_none() {
+            return;
+        }
+        self.dist_mut().broadcast(&mut vec![cmd::SYNC_ALL]);
+        self.gather_all();
+    }
+
+    fn gather_all(&mut self) {
+        let Some(d) = self.dist.as_mut() else { return };
+        let mine = d.cores_of(d.rank);
+        let mut words = Vec::new();
+        for c in mine {
+            let st = self.cores.state(c);
+            for i in 0..st.u.len() {
+                words.extend([
+                    st.u[i] as u32,
+                    st.v[i] as u32,
+                    st.spike_count[i],
+                    st.refractory[i] as u32,
+                    st.bias_mant[i] as u16 as u32 | (st.bias_exp[i] as u32) << 16,
+                    u32::from(st.fired.binary_search(&(i as u16)).is_ok()),
+                ]);
+            }
+        }
+        let t = std::time::Instant::now();
+        let d = self.dist.as_mut().expect("checked");
+        let mut recv = std::mem::take(&mut d.recv);
+        d.comm.gather(&words, &mut recv);
+        d.exchange_time += t.elapsed();
+        if d.rank == 0 {
+            d.all_synced = true;
+            for (r, words) in recv.iter().enumerate().skip(1) {
+                let mut w = words.chunks_exact(6);
+                for c in d.cores_of(r) {
+                    let st = self.cores.state_mut(c);
+                    st.fired.clear();
+                    for i in 0..st.u.len() {
+                        let x = w.next().expect("every rank sends its whole state");
+                        st.u[i] = x[0] as i32;
+                        st.v[i] = x[1] as i32;
+                        st.spike_count[i] = x[2];
+                        st.refractory[i] = x[3] as i32;
+                        st.set_bias(i, x[4] as u16 as i16, (x[4] >> 16) as u8);
+                        if x[5] != 0 {
+                            st.fired.push(i as u16);
+                        }
+                    }
+                }
+            }
+        }
+        self.dist.as_mut().expect("checked").recv = recv;
+    }
+
+    /// A following rank: carries out rank 0's command `cmd` (`Err` if it
+    /// is not one).
+    pub(crate) fn follow_command(&mut self, command: u32, rest: &[u32]) -> Result<(), ()> {
+        match command {
+            cmd::STEP => {
+                self.apply_ops(rest);
+                self.step_parts().map_err(|_| ())
+            }
+            cmd::RESET => {
+                self.reset_local();
+                Ok(())
+            }
+            cmd::TOUCH => {
+                self.apply_touch(rest);
+                Ok(())
+            }
+            cmd::SYNC_ALL => {
+                self.gather_all();
+                Ok(())
+            }
+            cmd::TIMING => {
+                self.dist_mut().timing = rest.first() == Some(&1);
+                Ok(())
+            }
+            _ => Err(()),
+        }
+    }
+
+    /// Applies rank 0's writes to this rank's compartments.
+    fn apply_ops(&mut self, words: &[u32]) {
+        let d = self.dist.as_ref().expect("distributed");
+        let mine = d.cores_of(d.rank);
+        for w in words.chunks_exact(4) {
+            let c = w[1] as usize;
+            if !mine.contains(&c) {
+                continue;
+            }
+            let st = self.cores.state_mut(c);
+            match w[0] {
+                op::BIAS => st.set_bias(w[2] as usize, w[3] as u16 as i16, (w[3] >> 16) as u8),
+                op::COUNT => st.spike_count[w[2] as usize] = w[3],
+                op::INJECT => st.push_inbox(w[2] as u16),
+                _ => {}
+            }
+        }
+    }
+
+    /// Rank 0: notes a write to another rank's compartment for the next step.
+    fn remote_op(&mut self, c: usize, words: [u32; 4]) -> bool {
+        match self.dist.as_mut() {
+            Some(d) if !d.owns(c) => {
+                d.ops.extend(words);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Spikes for other ranks out, spikes from them in.
+    fn exchange_spikes(&mut self) {
+        let d = self.dist.as_mut().expect("distributed");
+        let (rank, n) = (d.rank, d.send.len());
+        let (shard, _) = self.cores.shard_mut(rank);
+        let mut sent = 0;
+        for r in 0..n {
+            if r != rank {
+                shard.pack_mail(r, &mut d.send[r]);
+                sent += d.send[r].len() as u64;
+            }
+        }
+        let t = std::time::Instant::now();
+        d.comm.all_to_all(&d.send, &mut d.recv);
+        d.exchange_time += t.elapsed();
+        d.exchanged_words = sent;
+        for r in 0..n {
+            if r != rank {
+                shard
+                    .unpack_mail(r, &d.recv[r], &self.board.synapses)
+                    .expect("the ranks of one run exchange well-formed mail");
+            }
+        }
+    }
+
+    /// Every rank's touched compartments (and core counts) to rank 0.
+    fn gather_touch(&mut self) {
+        let d = self.dist.as_mut().expect("distributed");
+        let mine = d.cores_of(d.rank);
+        let mut words = std::mem::take(&mut d.send[0]);
+        words.clear();
+        words.push(d.exchanged_words.min(u32::MAX as u64) as u32);
+        for c in mine.clone() {
+            let st = self.cores.state(c);
+            let (spikes, syn_ops) = st.activity();
+            words.extend([spikes, syn_ops]);
+            if d.timing {
+                let k = st.counts(&self.board.cores[c], &self.board.cores);
+                words.extend([
+                    k.axons_in,
+                    k.syn_ops,
+                    k.delayed_syn_ops,
+                    k.cx_updates,
+                    k.update_slots,
+                    k.active_updates,
+                    k.spikes,
+                    k.msgs_out,
+                    k.hops_east_west,
+                    k.hops_north_south,
+                    k.chip_hops_east_west,
+                    k.chip_hops_north_south,
+                ]);
+            }
+        }
+        let lo = d.touch.partition_point(|t| (t.0 as usize) < mine.start);
+        let hi = d.touch.partition_point(|t| (t.0 as usize) < mine.end);
+        for &(c, i) in &d.touch[lo..hi] {
+            let st = self.cores.state(c as usize);
+            let i = i as usize;
+            let fired = st.fired.binary_search(&(i as u16)).is_ok();
+            words.extend([st.u[i] as u32, st.v[i] as u32, st.spike_count[i], u32::from(fired)]);
+        }
+        let t = std::time::Instant::now();
+        d.comm.gather(&words, &mut d.recv);
+        d.exchange_time += t.elapsed();
+        d.send[0] = words;
+        if d.rank != 0 {
+            return;
+        }
+        d.total_exchanged_words = d.exchanged_words;
+        for r in 1..d.recv.len() {
+            let cores = d.cores_of(r);
+            let mut w = d.recv[r].iter().copied();
+            let mut next = || w.next().expect("each rank sends what its share holds");
+            d.total_exchanged_words += u64::from(next());
+            for c in cores.clone() {
+                d.remote_activity[c] = (next(), next());
+                if d.timing {
+                    let mut k = [0u32; 12];
+                    k.iter_mut().for_each(|x| *x = next());
+                    d.remote_counts[c] = CoreCounts {
+                        axons_in: k[0],
+                        syn_ops: k[1],
+                        delayed_syn_ops: k[2],
+                        cx_updates: k[3],
+                        update_slots: k[4],
+                        active_updates: k[5],
+                        spikes: k[6],
+                        msgs_out: k[7],
+                        hops_east_west: k[8],
+                        hops_north_south: k[9],
+                        chip_hops_east_west: k[10],
+                        chip_hops_north_south: k[11],
+                    };
+                }
+                self.cores.state_mut(c).fired.clear();
+            }
+            let lo = d.touch.partition_point(|t| (t.0 as usize) < cores.start);
+            let hi = d.touch.partition_point(|t| (t.0 as usize) < cores.end);
+            for &(c, i) in &d.touch[lo..hi] {
+                let st = self.cores.state_mut(c as usize);
+                let i = i as usize;
+                st.u[i] = next() as i32;
+                st.v[i] = next() as i32;
+                st.spike_count[i] = next();
+                if next() != 0 {
+                    st.fired.push(i as u16);
+                }
+            }
+        }
     }
 
     /// The loaded image.
@@ -222,6 +548,9 @@ impl Chip {
     /// under the parallel threshold step on one thread whatever this says.
     /// Results do not depend on it.
     pub fn set_threads(&mut self, threads: usize) {
+        if self.dist.is_some() {
+            return; // one thread per rank
+        }
         self.threads = threads.max(1);
         self.workers = None;
         let parallel = self.total_cx >= self.parallel_min_cx;
@@ -244,6 +573,24 @@ impl Chip {
 
     /// Back to the state just after loading: zero state, image biases, empty channels.
     pub fn reset(&mut self) {
+        if let Some(d) = self.dist.as_mut() {
+            d.broadcast(&mut vec![cmd::RESET]);
+        }
+        self.reset_local();
+    }
+
+    fn reset_local(&mut self) {
+        if let Some(mut d) = self.dist.take() {
+            let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
+            let timing = self.timing.as_ref().map(|t| t.table);
+            *self = fresh;
+            self.threads = 1;
+            self.cores.reshard_at(&self.board, &d.bounds, 0);
+            d.ops.clear();
+            self.dist = Some(d);
+            self.set_timing_local(timing);
+            return;
+        }
         let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
         let (threads, min_cx, table) = (self.threads, self.parallel_min_cx, self.timing.as_ref().map(|t| t.table));
         *self = fresh;
@@ -256,8 +603,40 @@ impl Chip {
         self.core_table.locate(cx, &self.board.cores).ok_or(AddrError::Compartment(cx))
     }
 
+    /// Like `locate`, for reading state: on a distributed board, only what
+    /// rank 0 receives.
+    fn locate_read(&self, cx: CxAddr) -> Result<(usize, usize), AddrError> {
+        let (c, i) = self.locate(cx)?;
+        match &self.dist {
+            Some(d) if !d.touches(c, i) => Err(AddrError::Remote(cx, d.rank_of(c))),
+            _ => Ok((c, i)),
+        }
+    }
+
     /// Runs one timestep.
     pub fn step(&mut self) -> Result<(), SnipFault> {
+        if let Some(d) = self.dist.as_mut() {
+            let mut words = Vec::with_capacity(1 + d.ops.len());
+            words.push(cmd::STEP);
+            words.append(&mut d.ops);
+            // Spikes the host injected into other ranks' cores travel as ops.
+            for c in 0..self.board.cores.len() {
+                if !d.owns(c) {
+                    for axon in self.cores.state_mut(c).take_inbox() {
+                        words.extend([op::INJECT, c as u32, axon as u32, 0]);
+                    }
+                }
+            }
+            d.broadcast(&mut words);
+        }
+        self.step_parts()
+    }
+
+    /// The phases of one step (on a distributed board, every rank's part).
+    fn step_parts(&mut self) -> Result<(), SnipFault> {
+        if let Some(d) = self.dist.as_mut() {
+            d.all_synced = false;
+        }
         if !self.initialized {
             self.initialized = true;
             self.phase_management(Phase::Init)?;
@@ -270,8 +649,11 @@ impl Chip {
         self.phase_management(Phase::Mgmt)?;
         self.phase_barrier();
         if let Some(t) = &mut self.timing {
-            let cores =
-                self.board.cores.iter().zip(self.cores.states()).map(|(c, s)| (c.addr, s.counts(c, &self.board.cores)));
+            let dist = self.dist.as_ref();
+            let cores = self.board.cores.iter().zip(self.cores.states()).enumerate().map(|(k, (c, s))| match dist {
+                Some(d) if !d.owns(k) => (c.addr, d.remote_counts[k]),
+                _ => (c.addr, s.counts(c, &self.board.cores)),
+            });
             t.last = t.table.step(cores, &self.mgmt, t.tiles, t.chips);
             t.total.accumulate(&t.last);
             t.steps += 1;
@@ -282,6 +664,16 @@ impl Chip {
     /// Turns the cost model on with `table` (or off with `None`); totals
     /// restart. The counts behind it are always kept, so this costs little.
     pub fn set_timing(&mut self, table: Option<&'static CostTable>) {
+        if let Some(d) = self.dist.as_mut() {
+            d.broadcast(&mut vec![cmd::TIMING, u32::from(table.is_some())]);
+        }
+        self.set_timing_local(table);
+    }
+
+    fn set_timing_local(&mut self, table: Option<&'static CostTable>) {
+        if let Some(d) = self.dist.as_mut() {
+            d.timing = table.is_some();
+        }
         self.timing = table.map(|table| {
             let mut tiles: Vec<(u16, usize)> = self
                 .board
@@ -317,12 +709,7 @@ impl Chip {
     /// Each core's modelled spiking phase in the last step, when timing is on.
     pub fn core_timings(&self) -> Vec<CoreTiming> {
         let Some(t) = &self.timing else { return Vec::new() };
-        self.board
-            .cores
-            .iter()
-            .zip(self.cores.states())
-            .map(|(c, s)| t.table.core(c.addr, &s.counts(c, &self.board.cores)))
-            .collect()
+        self.core_counts().map(|(addr, k)| t.table.core(addr, &k)).collect()
     }
 
     /// Runs `steps` timesteps.
@@ -336,6 +723,13 @@ impl Chip {
     /// SPK: every core delivers last step's spikes and updates its compartments.
     fn phase_spiking(&mut self) {
         let t = self.time;
+        if let Some(d) = &self.dist {
+            let (shard, owner) = self.cores.shard_mut(d.rank);
+            shard.spiking_phase(&self.board, owner, t);
+            self.exchange_spikes();
+            self.gather_touch();
+            return;
+        }
         let (shards, owner) = self.cores.shards_mut();
         if let [shard] = shards {
             shard.spiking_phase(&self.board, owner, t);
@@ -351,7 +745,7 @@ impl Chip {
 
     /// Runs the SNIPs attached to `phase` whose guard holds.
     fn phase_management(&mut self, phase: Phase) -> Result<(), SnipFault> {
-        if self.snips.is_empty() {
+        if self.snips.is_empty() || self.dist.as_ref().is_some_and(|d| d.rank != 0) {
             return Ok(());
         }
         let time_step = if phase == Phase::Init { 0 } else { self.time };
@@ -370,6 +764,7 @@ impl Chip {
                 bias_ports: &self.image.bias_ports,
                 spike_probes: &self.image.spike_probes,
                 counts: &mut self.mgmt,
+                dist: self.dist.as_mut(),
             };
             loaded.snip.run(&mut ctx).map_err(|error| SnipFault { snip: loaded.name.clone(), time_step, error })?;
         }
@@ -379,7 +774,9 @@ impl Chip {
     /// Barrier: spikes of this step and stimuli stamped with it move to the
     /// input queues of the next step.
     fn phase_barrier(&mut self) {
-        self.cores.exchange();
+        if self.dist.is_none() {
+            self.cores.exchange(); // a distributed board exchanged its mail after the spiking phase
+        }
         while let Some(s) = self.stimuli.get(self.next_stimulus) {
             if s.time > self.time {
                 break;
@@ -388,7 +785,9 @@ impl Chip {
             self.next_stimulus += 1;
             if s.time == self.time {
                 let c = self.core_table.core(s.axon.core).expect("validated");
-                self.cores.state_mut(c).push_inbox(s.axon.axon);
+                if self.dist.as_ref().is_none_or(|d| d.owns(c)) {
+                    self.cores.state_mut(c).push_inbox(s.axon.axon);
+                }
             }
         }
     }
@@ -397,25 +796,25 @@ impl Chip {
 
     /// Compartment `cx`'s current u.
     pub fn u(&self, cx: CxAddr) -> Result<i32, AddrError> {
-        let (c, i) = self.locate(cx)?;
+        let (c, i) = self.locate_read(cx)?;
         Ok(self.cores.state(c).u[i])
     }
 
     /// Compartment `cx`'s voltage v.
     pub fn v(&self, cx: CxAddr) -> Result<i32, AddrError> {
-        let (c, i) = self.locate(cx)?;
+        let (c, i) = self.locate_read(cx)?;
         Ok(self.cores.state(c).v[i])
     }
 
     /// Whether `cx` spiked in the last step.
     pub fn spiked(&self, cx: CxAddr) -> Result<bool, AddrError> {
-        let (c, i) = self.locate(cx)?;
+        let (c, i) = self.locate_read(cx)?;
         Ok(self.cores.state(c).fired.binary_search(&(i as u16)).is_ok())
     }
 
     /// Compartment `cx`'s spike counter.
     pub fn spike_count(&self, cx: CxAddr) -> Result<u32, AddrError> {
-        let (c, i) = self.locate(cx)?;
+        let (c, i) = self.locate_read(cx)?;
         Ok(self.cores.state(c).spike_count[i])
     }
 
@@ -423,7 +822,7 @@ impl Chip {
     pub fn sampler(&self, cxs: &[CxAddr]) -> Result<Sampler, AddrError> {
         let mut by_core: Vec<(usize, Vec<(u16, u32)>)> = Vec::new();
         for (k, &cx) in cxs.iter().enumerate() {
-            let (c, i) = self.locate(cx)?;
+            let (c, i) = self.locate_read(cx)?;
             match by_core.last_mut() {
                 Some((last, list)) if *last == c => list.push((i as u16, k as u32)),
                 _ => by_core.push((c, vec![(i as u16, k as u32)])),
@@ -456,6 +855,8 @@ impl Chip {
     pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), AddrError> {
         let (c, i) = self.locate(cx)?;
         self.cores.state_mut(c).set_bias(i, mant.get(), exp.get());
+        let packed = mant.get() as u16 as u32 | (exp.get() as u32) << 16;
+        self.remote_op(c, [op::BIAS, c as u32, i as u32, packed]);
         Ok(())
     }
 
@@ -508,7 +909,11 @@ impl Chip {
 
     /// What each core did in the last step, in image core order.
     pub fn core_counts(&self) -> impl Iterator<Item = (CoreAddr, CoreCounts)> + '_ {
-        self.board.cores.iter().zip(self.cores.states()).map(|(c, s)| (c.addr, s.counts(c, &self.board.cores)))
+        let dist = self.dist.as_ref();
+        self.board.cores.iter().zip(self.cores.states()).enumerate().map(move |(k, (c, s))| match dist {
+            Some(d) if !d.owns(k) => (c.addr, d.remote_counts[k]),
+            _ => (c.addr, s.counts(c, &self.board.cores)),
+        })
     }
 
     /// Memory the loaded board holds (queues at their current size).
@@ -526,7 +931,15 @@ impl Chip {
 
     /// Spikes and synaptic operations over all cores in the last step.
     pub fn activity(&self) -> (u64, u64) {
-        self.cores.states().map(|s| s.activity()).fold((0, 0), |(a, b), (x, y)| (a + x as u64, b + y as u64))
+        let dist = self.dist.as_ref();
+        self.cores
+            .states()
+            .enumerate()
+            .map(|(c, s)| match dist {
+                Some(d) if !d.owns(c) => d.remote_activity[c],
+                _ => s.activity(),
+            })
+            .fold((0, 0), |(a, b), (x, y)| (a + x as u64, b + y as u64))
     }
 
     /// Management-core work in the last step.

@@ -29,7 +29,9 @@
 pub mod arith;
 pub mod bench;
 pub mod cli;
+pub mod comm;
 pub mod core;
+pub mod distributed;
 pub mod emulator;
 pub mod files;
 pub mod image;

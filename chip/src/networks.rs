@@ -166,6 +166,80 @@ pub fn chip_network(cores: u8, seed: u64) -> Image {
     image
 }
 
+/// A board of `chips` chips of `cores` cores × 1,024 compartments, wired
+/// like [`chip128`] but across the whole board, so that spikes cross every
+/// chip boundary, with synaptic delays of 0–3 steps, two facilitation
+/// trees (non-spiking leaf → spiking root) at the start of every core, and
+/// the I/O SNIP with four bias ports and four spike probes per chip (the
+/// `boardK` benchmark and the distributed tests).
+pub fn board(chips: u16, cores: u8, seed: u64) -> Image {
+    let n = crate::spec::MAX_COMPARTMENTS as u16;
+    let mut rng = SplitMix(seed);
+    let mut image = Image::new(format!("board{chips}x{cores}"), chips);
+    let lif = CxProfile::lif(reg(Decay::new(2048)), reg(Decay::new(0)), reg(RefractDelay::new(1)));
+    let leaf = CxProfile {
+        stack_out: StackOut::Push,
+        threshold: ThresholdBehavior::NoSpikePassCond,
+        ..CxProfile::lif(reg(Decay::new(1024)), reg(Decay::new(128)), reg(RefractDelay::new(1)))
+    };
+    let root = CxProfile { stack_in: StackIn::PopA, join_op: JoinOp::Add, ..lif };
+    let vth = reg(VthMant::new(1000));
+    let all = chips as u64 * cores as u64;
+    let addr = |k: u64| CoreAddr::new((k / cores as u64) as u16, (k % cores as u64) as u8);
+    for k in 0..all {
+        let mut core = CoreImage::new(addr(k));
+        let mixed = core.format(SynapseFormat { delay_bits: 2, ..format(SignMode::Mixed) });
+        for i in 0..n {
+            let profile = match i {
+                0 | 2 => leaf,
+                1 | 3 => root,
+                _ => lif,
+            };
+            let mant = reg(BiasMant::new(2900 + rng.below(600) as i16));
+            core.add_cx(profile, vth, mant, reg(BiasExp::new(0)));
+        }
+        for _ in 0..n {
+            let synapses = (0..10)
+                .map(|_| Synapse {
+                    target: rng.below(n as u64) as u16,
+                    weight_mant: (rng.below(64) as i16 - 32) * 2,
+                    delay: reg(Delay::new(rng.below(4) as u8)),
+                    format: mixed,
+                })
+                .collect();
+            core.add_input_axon(synapses);
+        }
+        image.cores.push(core);
+    }
+    for k in 0..all as usize {
+        for i in 0..n {
+            image.cores[k].connect(i, AxonAddr { core: addr(rng.below(all)), axon: i });
+        }
+    }
+    for chip in 0..chips {
+        for j in 0..4u16 {
+            let cx = CxAddr::new(chip, (j as u8) % cores, 10 + j);
+            image.bias_ports.push(Symbol { name: format!("drive{chip}_{j}"), cx });
+            let cx = CxAddr::new(chip, (j as u8 + 1) % cores, 1 + 2 * (j % 2));
+            image.spike_probes.push(Symbol { name: format!("root{chip}_{j}"), cx });
+        }
+    }
+    let io = crate::snip::IoSnip::NAME.to_string();
+    for (name, dir, words) in [
+        (crate::snip::IoSnip::BIAS_CHANNEL, crate::image::ChannelDir::ToChip, 3 + 3 * image.bias_ports.len()),
+        (crate::snip::IoSnip::SPIKE_CHANNEL, crate::image::ChannelDir::ToHost, 3 + image.spike_probes.len()),
+    ] {
+        image.channels.push(crate::image::ChannelSpec {
+            name: name.into(),
+            dir,
+            message_words: words as u32,
+            slack: 16,
+        });
+    }
+    image.snips.push(io);
+    image
+}
+
 /// Compartments per core of [`random`] when it spans more than one core:
 /// few enough that every core's input axons (one per source compartment
 /// that reaches it) fit.

@@ -54,6 +54,16 @@ impl SynapseEntry {
         (self.target_delay >> Self::TARGET_BITS) as usize
     }
 
+    /// The entry as one word, for spikes that cross processes.
+    pub fn to_word(self) -> u32 {
+        (self.weight_64 as u16 as u32) << 16 | self.target_delay as u32
+    }
+
+    /// An entry from [`SynapseEntry::to_word`].
+    pub fn from_word(w: u32) -> Self {
+        SynapseEntry { weight_64: (w >> 16) as u16 as i16, target_delay: w as u16 }
+    }
+
     /// The header entry of a list of `len` synapses.
     fn header(len: u32) -> Self {
         SynapseEntry { weight_64: (len >> 16) as u16 as i16, target_delay: len as u16 }
@@ -97,6 +107,20 @@ impl Route {
     #[inline(always)]
     pub fn synapses(self, store: &[SynapseEntry]) -> &[SynapseEntry] {
         self.list.synapses(store)
+    }
+
+    /// The route as two words (core, list), for spikes that cross processes:
+    /// every process holds the same store, so the list index means the same.
+    pub fn to_words(self) -> [u32; 2] {
+        [self.core, self.list.start]
+    }
+
+    /// A route from [`Route::to_words`], if it names a core below `cores`
+    /// and a list inside `store`.
+    pub fn from_words(w: [u32; 2], cores: usize, store: &[SynapseEntry]) -> Option<Self> {
+        let start = w[1] as usize;
+        let fits = (w[0] as usize) < cores && start < store.len() && start + 1 + store[start].len() <= store.len();
+        fits.then_some(Route { core: w[0], list: SynapseList { start: w[1] } })
     }
 
     /// Starts fetching the axon's list (without reading its length, which

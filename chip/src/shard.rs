@@ -50,6 +50,42 @@ impl Mailbox {
     }
 }
 
+impl Mailbox {
+    /// Appends the box as words (routes, then single synapses, each
+    /// preceded by its count) and empties it.
+    fn pack(&mut self, out: &mut Vec<u32>) {
+        out.push(self.routes.len() as u32);
+        out.extend(self.routes.iter().flat_map(|r| r.to_words()));
+        out.push(self.synapses.len() as u32);
+        out.extend(self.synapses.iter().flat_map(|(core, s)| [*core, s.to_word()]));
+        self.routes.clear();
+        self.synapses.clear();
+    }
+
+    /// Fills the box from [`Mailbox::pack`]'s words; `None` if they are
+    /// malformed or name a core of another shard (`cores` are the shard's).
+    fn unpack(&mut self, words: &[u32], cores: std::ops::Range<usize>, store: &[SynapseEntry]) -> Option<()> {
+        let n = *words.first()? as usize;
+        let routes = words.get(1..1 + 2 * n)?;
+        let rest = &words[1 + 2 * n..];
+        let m = *rest.first()? as usize;
+        let syns = rest.get(1..1 + 2 * m)?;
+        if rest.len() != 1 + 2 * m {
+            return None;
+        }
+        for w in routes.chunks_exact(2) {
+            let r = Route::from_words([w[0], w[1]], cores.end, store)?;
+            cores.contains(&(r.core as usize)).then_some(())?;
+            self.routes.push(r);
+        }
+        for w in syns.chunks_exact(2) {
+            cores.contains(&(w[0] as usize)).then_some(())?;
+            self.synapses.push((w[0], SynapseEntry::from_word(w[1])));
+        }
+        Some(())
+    }
+}
+
 /// Consecutive cores stepped by one thread, and their mail.
 #[derive(Debug, Default)]
 pub struct Shard {
@@ -66,6 +102,19 @@ pub struct Shard {
 }
 
 impl Shard {
+    /// Packs this step's mail for shard `to` into `out` and empties it.
+    pub fn pack_mail(&mut self, to: usize, out: &mut Vec<u32>) {
+        out.clear();
+        self.outgoing[to].pack(out);
+    }
+
+    /// Takes shard `from`'s mail from its packed words, for delivery at the
+    /// start of the next step; `None` if the words are malformed.
+    pub fn unpack_mail(&mut self, from: usize, words: &[u32], store: &[SynapseEntry]) -> Option<()> {
+        let cores = self.first..self.first + self.states.len();
+        self.incoming[from].unpack(words, cores, store)
+    }
+
     /// Runs the spiking phase of step `t` on this shard's cores; `owner`
     /// maps every core of the board to its shard.
     pub fn spiking_phase(&mut self, board: &Board, owner: &[u16], t: u32) {
@@ -162,6 +211,12 @@ impl Cores {
     /// Splits the cores into up to `n` shards of about equal compartment
     /// count. Mail in flight is delivered first, as the next step would.
     pub fn reshard(&mut self, board: &Board, n: usize, time: u32) {
+        self.reshard_at(board, &split(&board.cores, n), time);
+    }
+
+    /// Splits the cores into shards starting at `bounds` (ascending, from
+    /// 0, ending with the core count).
+    pub fn reshard_at(&mut self, board: &Board, bounds: &[usize], time: u32) {
         for shard in &mut self.shards {
             let first = shard.first;
             for mail in &mut shard.incoming {
@@ -173,7 +228,6 @@ impl Cores {
             states.extend(shard.states);
             dendrites.extend(shard.dendrites);
         }
-        let bounds = split(&board.cores, n);
         let k = bounds.len() - 1;
         for w in bounds.windows(2).rev() {
             self.shards.push(Shard {
@@ -194,6 +248,11 @@ impl Cores {
     /// The shards, for the threads that step them, and the core-to-shard map.
     pub fn shards_mut(&mut self) -> (&mut [Shard], &[u16]) {
         (&mut self.shards, &self.owner)
+    }
+
+    /// Shard `s`, for a process that steps only its own.
+    pub fn shard_mut(&mut self, s: usize) -> (&mut Shard, &[u16]) {
+        (&mut self.shards[s], &self.owner)
     }
 
     /// Barrier: each shard's mail for another becomes that one's input.

@@ -89,6 +89,11 @@ pub enum SnipError {
     /// A message that does not follow the SNIP's protocol.
     #[error("bad message: {0}")]
     BadMessage(String),
+    /// On a board split over ranks: a compartment of another rank that
+    /// rank 0 does not receive (SNIPs reach the image's named compartments,
+    /// ports and probes).
+    #[error("{0} is stepped by rank {1}; in a distributed run a SNIP reaches the image's named compartments, ports and probes")]
+    Remote(CxAddr, usize),
 }
 
 /// One channel's messages, and emptied message buffers kept for reuse so
@@ -178,11 +183,25 @@ pub struct SnipCtx<'a> {
     pub(crate) bias_ports: &'a [Symbol],
     pub(crate) spike_probes: &'a [Symbol],
     pub(crate) counts: &'a mut MgmtCounts,
+    /// On a board split over ranks: what rank 0 may read, and the writes
+    /// to other ranks' compartments it sends on.
+    pub(crate) dist: Option<&'a mut crate::distributed::Dist>,
 }
 
 impl SnipCtx<'_> {
     fn locate(&self, cx: CxAddr) -> Result<(usize, usize), SnipError> {
-        self.cores.locate(cx, self.configs).ok_or(SnipError::NoSuchCompartment(cx))
+        let (c, i) = self.cores.locate(cx, self.configs).ok_or(SnipError::NoSuchCompartment(cx))?;
+        match &self.dist {
+            Some(d) if !d.touches(c, i) => Err(SnipError::Remote(cx, d.rank_of(c))),
+            _ => Ok((c, i)),
+        }
+    }
+
+    /// Sends a write to another rank's compartment on with the next step.
+    fn remote(&mut self, c: usize, words: [u32; 4]) {
+        if let Some(d) = self.dist.as_mut().filter(|d| !d.owns(c)) {
+            d.ops.extend(words);
+        }
     }
 
     /// The step being run.
@@ -211,6 +230,7 @@ impl SnipCtx<'_> {
     pub fn take_spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
+        self.remote(c, [crate::distributed::op::COUNT, c as u32, i as u32, 0]);
         Ok(std::mem::take(&mut self.states.state_mut(c).spike_count[i]))
     }
 
@@ -233,6 +253,8 @@ impl SnipCtx<'_> {
         self.counts.api_calls += 1;
         let (c, i) = self.locate(cx)?;
         self.states.state_mut(c).set_bias(i, mant.get(), exp.get());
+        let packed = mant.get() as u16 as u32 | (exp.get() as u32) << 16;
+        self.remote(c, [crate::distributed::op::BIAS, c as u32, i as u32, packed]);
         Ok(())
     }
 

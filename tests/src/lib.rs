@@ -23,6 +23,9 @@ pub fn bin(name: &str) -> PathBuf {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "--quiet", "--bins", "--workspace"]);
+        if cfg!(feature = "mpi") {
+            cmd.args(["--features", "chip/mpi"]);
+        }
         if release {
             cmd.arg("--release");
         }

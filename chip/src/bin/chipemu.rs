@@ -61,6 +61,10 @@ enum Command {
         /// With --timing: the per-operation figures to use.
         #[arg(long, value_enum, default_value_t = Costs::Davies2018, requires = "timing")]
         costs: Costs,
+        /// After the last step, write every compartment's u, v and spike
+        /// counter here (CSV: chip,core,cx,u,v,spike_count).
+        #[arg(long, value_name = "FILE")]
+        final_state: Option<PathBuf>,
     },
     /// Serve the chip to a host over iceoryx2 (docs/protocol.md).
     Serve {
@@ -86,6 +90,12 @@ enum Command {
         /// Where to write the image.
         #[arg(short, long, value_name = "FILE")]
         out: PathBuf,
+        /// For `board`: chips on the board.
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u16).range(1..=64))]
+        chips: u16,
+        /// For `board`: cores per chip.
+        #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u8).range(1..=128))]
+        cores: u8,
     },
     /// Measure emulated timesteps per second on the benchmark workloads.
     Bench {
@@ -133,7 +143,14 @@ enum ExampleName {
     Jaco60,
     /// A full 128-core chip, 131,072 compartments.
     Chip128,
+    /// `--chips` chips of `--cores` cores wired like chip128 across the
+    /// board (spikes cross every chip boundary), with delays, trees and the
+    /// I/O SNIP.
+    Board,
 }
+
+/// The seed of every `board` network.
+const BOARD_SEED: u64 = 0xb0a2d;
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Workload {
@@ -143,6 +160,8 @@ enum Workload {
     Chip128,
     /// `random:N`, all threads.
     Random(usize),
+    /// `boardK`: K chips of the `board` example, one thread per rank.
+    Board(u16),
 }
 
 /// The seed of every `random:N` network (the same network every run).
@@ -154,10 +173,14 @@ fn parse_workload(s: &str) -> Result<Workload, String> {
     match s {
         "jaco60" => Ok(Workload::Jaco60),
         "chip128" => Ok(Workload::Chip128),
+        _ if s.starts_with("board") => match s["board".len()..].parse::<u16>() {
+            Ok(k) if (1..=64).contains(&k) => Ok(Workload::Board(k)),
+            _ => Err("boardK takes K from 1 to 64 chips".into()),
+        },
         _ => match s.strip_prefix("random:").map(str::parse::<usize>) {
             Some(Ok(n)) if (1..=MAX_RANDOM_N).contains(&n) => Ok(Workload::Random(n)),
             Some(_) => Err(format!("random:N takes N from 1 to {MAX_RANDOM_N}")),
-            None => Err("one of jaco60, chip128, random:N".into()),
+            None => Err("one of jaco60, chip128, random:N, boardK".into()),
         },
     }
 }
@@ -168,15 +191,49 @@ const MAX_STEPS: u32 = 1_000_000_000;
 const MAX_THREADS: i64 = 1024;
 
 fn main() -> ExitCode {
-    chip::cli::exit_code("chipemu", run(chip::cli::parse("chipemu")))
+    let cli: Cli = chip::cli::parse("chipemu");
+    #[cfg(feature = "mpi")]
+    {
+        // Under mpirun every rank runs this binary: rank 0 runs the command
+        // and leads; the others follow it until it exits.
+        if let Some(universe) = mpi::initialize() {
+            let comm = chip::comm::MpiComm::new(&universe);
+            use chip::distributed::Comm;
+            if comm.size() > 1 {
+                let split = matches!(
+                    cli.command,
+                    Command::Run { .. }
+                        | Command::Serve { echo: None, .. }
+                        | Command::Bench { workload: Some(Workload::Board(_)), .. }
+                );
+                if !split {
+                    eprintln!("chipemu: error: only `run`, `serve` and `bench --workload boardK` run over MPI ranks");
+                    return ExitCode::from(2);
+                }
+                if comm.rank() != 0 {
+                    return match chip::distributed::follow(Box::new(comm), &SnipRegistry::builtin()) {
+                        Ok(()) => ExitCode::SUCCESS,
+                        Err(e) => {
+                            eprintln!("chipemu: error: {e}");
+                            ExitCode::from(2)
+                        }
+                    };
+                }
+                let leader = chip::distributed::Leader::new(Box::new(comm));
+                return chip::cli::exit_code("chipemu", run(cli, Some(leader)));
+            }
+        }
+    }
+    chip::cli::exit_code("chipemu", run(cli, None))
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, leader: Option<chip::distributed::Leader>) -> Result<()> {
     match cli.command {
-        Command::Run { image, steps, probes, out, format, inputs, threads, timing, json, costs } => {
+        Command::Run { image, steps, probes, out, format, inputs, threads, timing, json, costs, final_state } => {
             let timing = timing.then_some((costs.table(), json));
             let threads = threads.map(usize::from);
-            run_image(RunArgs { path: image, steps, probes, out, format, inputs, threads, timing })
+            let args = RunArgs { path: image, steps, probes, out, format, inputs, threads, timing, final_state };
+            run_image(args, leader)
         }
         Command::Serve { board, echo: Some(frames), .. } => {
             chip::link::ipc::echo(&board, frames)?;
@@ -184,17 +241,21 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Serve { board, image, costs, echo: None } => {
             let image = image.map(|p| Image::load_for(&p, &SnipRegistry::builtin())).transpose()?;
-            chip::link::ipc::serve(&board, image, &SnipRegistry::builtin(), Some(costs.table()))?;
+            chip::link::ipc::serve(&board, image, &SnipRegistry::builtin(), Some(costs.table()), leader)?;
             Ok(())
         }
-        Command::Example { name, out } => {
+        Command::Example { name, out, chips, cores } => {
             let img = match name {
                 ExampleName::Facilitation => networks::facilitation(),
                 ExampleName::Jaco60 => networks::jaco60(),
                 ExampleName::Chip128 => networks::chip128(),
+                ExampleName::Board => networks::board(chips, cores, BOARD_SEED),
             };
             img.save(&out)?;
             Ok(())
+        }
+        Command::Bench { json, seconds, workload: Some(Workload::Board(k)), .. } => {
+            bench_board(k, seconds, json, leader)
         }
         Command::Bench { json, seconds, workload, threads, timing } => {
             bench(json, seconds, workload, threads.map(usize::from), timing)
@@ -212,14 +273,20 @@ struct RunArgs {
     threads: Option<usize>,
     /// The cost table, and whether to print JSON.
     timing: Option<(&'static CostTable, bool)>,
+    final_state: Option<PathBuf>,
 }
 
-fn run_image(a: RunArgs) -> Result<()> {
+fn run_image(a: RunArgs, mut leader: Option<chip::distributed::Leader>) -> Result<()> {
     if a.steps > MAX_STEPS {
         bail!("--steps {}: a run is at most {MAX_STEPS} steps", a.steps);
     }
     let image = Image::load_for(&a.path, &SnipRegistry::builtin())?;
-    let mut chip = Chip::new(&image, &SnipRegistry::builtin()).with_context(|| a.path.display().to_string())?;
+    let registry = SnipRegistry::builtin();
+    let mut chip = match leader.as_mut() {
+        Some(l) => l.load(&image, &registry),
+        None => Chip::new(&image, &registry),
+    }
+    .with_context(|| a.path.display().to_string())?;
     if let Some(t) = a.threads {
         chip.set_threads(t);
     }
@@ -231,6 +298,9 @@ fn run_image(a: RunArgs) -> Result<()> {
     let mut list = Vec::new();
     for t in &targets {
         list.extend(resolve(&image, t).map_err(|e| anyhow::anyhow!("--probe {t}: {e}"))?);
+    }
+    if want_probes {
+        chip.touch(&list.iter().map(|p| p.cx).collect::<Vec<_>>())?;
     }
     let mut inputs = match &a.inputs {
         Some(p) => Inputs::load(p, &image, a.steps).map_err(anyhow::Error::msg)?,
@@ -282,6 +352,20 @@ fn run_image(a: RunArgs) -> Result<()> {
     }
     if let Some(w) = writer {
         w.finish()?;
+    }
+    if let Some(path) = &a.final_state {
+        chip.sync_all();
+        let mut f = BufWriter::new(File::create(path).with_context(|| format!("cannot create {}", path.display()))?);
+        writeln!(f, "chip,core,cx,u,v,spike_count")?;
+        for cx in chip.compartments().collect::<Vec<_>>() {
+            let (u, v, n) = (chip.u(cx)?, chip.v(cx)?, chip.spike_count(cx)?);
+            writeln!(f, "{},{},{},{u},{v},{n}", cx.core.chip, cx.core.core, cx.cx)?;
+        }
+        f.flush()?;
+    }
+    if chip.ranks() > 1 {
+        let (t, _) = chip.exchange_stats();
+        eprintln!("chipemu: {} ranks; rank 0 spent {:.3} s in the exchange", chip.ranks(), t.as_secs_f64());
     }
     let ov = chip.overflow();
     if ov != Default::default() {
@@ -341,6 +425,63 @@ fn print_timing(table: &CostTable, total: &StepTiming, steps: u64, per_core: &[C
     )?;
     if let Some(slow) = per_core.iter().max_by_key(|c| c.total_ps()) {
         writeln!(out, "slowest core: {} ({:.1} ns per step in the spiking phase)", slow.core, ns(slow.total_ps()))?;
+    }
+    Ok(())
+}
+
+/// `bench --workload boardK`, on the ranks of the run (one thread each):
+/// steps/s, the spike exchange's bytes per step and its share of the time.
+fn bench_board(chips: u16, seconds: f64, json: bool, mut leader: Option<chip::distributed::Leader>) -> Result<()> {
+    if !(seconds > 0.0 && seconds <= 3600.0) {
+        bail!("--seconds must be a number of seconds in (0, 3600], not {seconds}");
+    }
+    let image = networks::board(chips, 128, BOARD_SEED);
+    let registry = SnipRegistry::builtin();
+    let mut chip = match leader.as_mut() {
+        Some(l) => l.load(&image, &registry)?,
+        None => {
+            let mut c = Chip::new(&image, &registry)?;
+            c.set_threads(1);
+            c
+        }
+    };
+    chip.run(5)?; // warm up
+    let (ex0, _) = chip.exchange_stats();
+    let (start, mut steps, mut words) = (std::time::Instant::now(), 0u64, 0u64);
+    while start.elapsed().as_secs_f64() < seconds {
+        chip.step()?;
+        steps += 1;
+        words += chip.exchange_stats().1;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let exchange = (chip.exchange_stats().0 - ex0).as_secs_f64();
+    let row = serde_json::json!({
+        "workload": format!("board{chips}"),
+        "compartments": chip.n_compartments(),
+        "ranks": chip.ranks(),
+        "steps_per_s": steps as f64 / wall,
+        "exchange_share": exchange / wall,
+        "compute_ms_per_step": 1e3 * (wall - exchange) / steps as f64,
+        "exchange_ms_per_step": 1e3 * exchange / steps as f64,
+        "exchange_bytes_per_step": 4.0 * words as f64 / steps as f64,
+    });
+    if json {
+        println!("{row}");
+    } else {
+        println!(
+            "board{chips}: {} compartments on {} rank(s): {:.1} steps/s; per step {:.2} ms computing and {:.2} ms \
+             exchanging ({:.0} % of the time, {:.0} kB crossing ranks)",
+            chip.n_compartments(),
+            chip.ranks(),
+            row["steps_per_s"].as_f64().unwrap_or_default(),
+            row["compute_ms_per_step"].as_f64().unwrap_or_default(),
+            row["exchange_ms_per_step"].as_f64().unwrap_or_default(),
+            100.0 * exchange / wall,
+            4.0 * words as f64 / steps as f64 / 1e3,
+        );
+    }
+    if let Some(l) = leader.as_mut() {
+        l.unload(chip);
     }
     Ok(())
 }

@@ -66,6 +66,7 @@ pub fn serve(
     image: Option<Image>,
     registry: &SnipRegistry,
     costs: Option<&'static CostTable>,
+    mut leader: Option<crate::distributed::Leader>,
 ) -> Result<ServeStats, LinkError> {
     quiet_logs();
     let [_, _, control] = service_names(board)?;
@@ -91,13 +92,10 @@ pub fn serve(
     let frames_in = write_service.subscriber_builder().create().map_err(iox("the write subscriber"))?;
     let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
 
-    let mut chip = match image {
-        Some(img) => {
-            super::check_image(&img)?;
-            Some(Chip::new(&img, registry).map_err(|e| LinkError::Image(e.to_string()))?)
-        }
-        None => None,
-    };
+    let mut chip = None;
+    if let Some(img) = image {
+        load(&img, registry, &mut leader, &mut chip).map_err(LinkError::Image)?;
+    }
     if let Some(c) = &mut chip {
         c.set_timing(costs);
     }
@@ -117,7 +115,7 @@ pub fn serve(
             if control_due { server.receive().map_err(iox("receiving a control request"))? } else { None }
         {
             let req = *request.payload();
-            let (response, stop) = control_reply(&req, &mut chip, &mut errors, registry, costs);
+            let (response, stop) = control_reply(&req, &mut chip, &mut errors, registry, costs, &mut leader);
             request.send_copy(response).map_err(iox("answering a control request"))?;
             if stop {
                 eprintln!("chipemu serve: shutting down after {} frames ({} refused)", stats.frames, stats.refused);
@@ -171,6 +169,28 @@ pub fn serve(
             return Ok(stats);
         }
     }
+}
+
+/// Loads `img` into `chip` if it can serve the control loop, replacing what
+/// was there only then; with a `leader`, on every rank of the run.
+fn load(
+    img: &Image,
+    registry: &SnipRegistry,
+    leader: &mut Option<crate::distributed::Leader>,
+    chip: &mut Option<Chip>,
+) -> Result<(), String> {
+    super::check_image(img).map_err(|e| e.to_string())?;
+    let Some(l) = leader.as_mut() else {
+        *chip = Some(Chip::new(img, registry).map_err(|e| e.to_string())?);
+        return Ok(());
+    };
+    img.validate().and_then(|()| registry.check(img)).map_err(|e| e.to_string())?;
+    crate::distributed::assign(img, l.ranks()).map_err(|e| e.to_string())?;
+    if let Some(old) = chip.take() {
+        l.unload(old);
+    }
+    *chip = Some(l.load(img, registry).map_err(|e| e.to_string())?);
+    Ok(())
 }
 
 type FrameService<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
@@ -278,6 +298,7 @@ fn control_reply(
     errors: &mut u32,
     registry: &SnipRegistry,
     costs: Option<&'static CostTable>,
+    leader: &mut Option<crate::distributed::Leader>,
 ) -> (ControlResponse, bool) {
     if req.version != PROTOCOL_VERSION {
         *errors += 1;
@@ -306,13 +327,12 @@ fn control_reply(
             };
             let loaded = Image::load_for(path.as_ref(), registry)
                 .map_err(|e| e.to_string())
-                .and_then(|img| super::check_image(&img).map(|()| img).map_err(|e| format!("{path}: {e}")))
-                .and_then(|img| Chip::new(&img, registry).map_err(|e| format!("{path}: {e}")));
+                .and_then(|img| load(&img, registry, leader, chip).map_err(|e| format!("{path}: {e}")));
             match loaded {
-                Ok(mut c) => {
+                Ok(()) => {
+                    let c = chip.as_mut().expect("just loaded");
                     c.set_timing(costs);
                     let name = c.image().name.clone();
-                    *chip = Some(c);
                     *errors = 0;
                     (status(chip, 0, &name), false)
                 }
