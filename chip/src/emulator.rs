@@ -250,15 +250,22 @@ impl Chip {
     pub(crate) fn join(
         image: &Image,
         registry: &SnipRegistry,
-        comm: Box<dyn Comm>,
+        mut comm: Box<dyn Comm>,
     ) -> Result<Chip, (String, Box<dyn Comm>)> {
-        let bounds = match crate::distributed::assign(image, comm.size()) {
-            Ok(b) => b,
-            Err(e) => return Err((e.to_string(), comm)),
-        };
-        let mut chip = match Chip::new(image, registry) {
-            Ok(c) => c,
-            Err(e) => return Err((e.to_string(), comm)),
+        let built = crate::distributed::assign(image, comm.size())
+            .map_err(|e| e.to_string())
+            .and_then(|bounds| Chip::new(image, registry).map(|c| (c, bounds)).map_err(|e| e.to_string()));
+        // Every rank says whether it loaded, so that rank 0 goes on (and a
+        // server answers) only once all have.
+        let mut loaded = vec![Vec::new(); comm.size()];
+        comm.gather(&[u32::from(built.is_err())], &mut loaded);
+        let failed = loaded.iter().position(|s| s.first().is_some_and(|&f| f != 0));
+        let (mut chip, bounds) = match (built, failed) {
+            (Err(e), _) => return Err((e, comm)),
+            (Ok(_), Some(r)) if comm.rank() == 0 => {
+                return Err((format!("rank {r} could not load the image (its error is on its standard error)"), comm))
+            }
+            (Ok(b), _) => b,
         };
         chip.threads = 1;
         chip.workers = None;
@@ -579,7 +586,18 @@ impl Chip {
         self.reset_local();
     }
 
+    /// Resets this rank's share; on a distributed board every rank then
+    /// reports, so that rank 0 goes on only once all have reset.
     fn reset_local(&mut self) {
+        self.rebuild();
+        if let Some(d) = self.dist.as_mut() {
+            let mut done = std::mem::take(&mut d.recv);
+            d.comm.gather(&[0], &mut done);
+            d.recv = done;
+        }
+    }
+
+    fn rebuild(&mut self) {
         if let Some(mut d) = self.dist.take() {
             let fresh = Chip::new(&self.image, &self.registry).expect("the image was valid when loaded");
             let timing = self.timing.as_ref().map(|t| t.table);

@@ -107,6 +107,69 @@ fn host_run_over_ipc_against_mpi_serve_equals_the_embedded_run() {
     assert!(status.is_some_and(|s| s.success()), "the MPI server shuts down cleanly: {status:?}");
 }
 
+/// The host link into the four-chip board (the I/O SNIP writing biases on
+/// every chip and reading probes on every chip) answers the same frames
+/// with the same counts on 1, 2 and 4 ranks.
+#[test]
+fn frames_into_a_four_chip_board_get_the_same_replies_on_1_2_and_4_ranks() {
+    use chip::link::frame::{BiasEntry, BiasFrame};
+    use chip::link::Link;
+    let dir = Scratch::new("mpi-frames");
+    // 4 chips of 32 cores, so that a frame answers well within the link's
+    // 1 s timeout on a loaded 2-core machine (the full-size board is above).
+    let img = dir.path("board4.img");
+    let example = Command::new(bin("chipemu"))
+        .args(["example", "board", "--chips", "4", "--cores", "32", "-o"])
+        .arg(&img)
+        .output();
+    ok(&example.unwrap(), "example");
+    let image = chip::Image::load(&img).unwrap();
+    let mut replies = Vec::new();
+    for ranks in [1, 2, 4] {
+        let board = format!("mpi-frames-{}-{ranks}", std::process::id());
+        let mut server = Killed(
+            mpirun(ranks)
+                .arg(bin("chipemu"))
+                .args(["serve", "--board", &board, "--image"])
+                .arg(&img)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+        let start = Instant::now();
+        let mut link = loop {
+            match chip::link::ipc::IpcLink::connect(&board) {
+                Ok(l) => break l,
+                Err(_) if start.elapsed() < Duration::from_secs(60) => std::thread::sleep(Duration::from_millis(50)),
+                Err(e) => panic!("the {ranks}-rank server did not come up: {e}"),
+            }
+        };
+        let mut got = Vec::new();
+        for seq in 0..12u32 {
+            let entries: Vec<BiasEntry> = image
+                .bias_ports
+                .iter()
+                .enumerate()
+                .map(|(k, p)| BiasEntry { cx: p.cx.to_word(), mant: 300 * (k as i32 % 5) + 40 * seq as i32, exp: 3 })
+                .collect();
+            let reply = link.exchange(&BiasFrame::new(seq, 3, &entries)).unwrap();
+            got.push((reply.time_step, reply.counts().to_vec(), reply.latency_ps, reply.energy_fj));
+        }
+        let _ = link.request(&chip::link::frame::ControlRequest::new(chip::link::frame::ControlOp::Shutdown, ""));
+        drop(link);
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while server.0.try_wait().unwrap().is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert!(server.0.try_wait().unwrap().is_some_and(|s| s.success()), "the {ranks}-rank server shuts down");
+        replies.push(got);
+    }
+    assert!(replies[0].iter().map(|r| r.1.iter().sum::<u32>()).sum::<u32>() > 0, "the probes fire");
+    assert_eq!(replies[1], replies[0], "2 ranks");
+    assert_eq!(replies[2], replies[0], "4 ranks");
+}
+
 /// A rank that is killed takes the run down with a message, not a hang.
 #[test]
 fn a_killed_rank_ends_the_run_within_seconds() {

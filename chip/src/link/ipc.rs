@@ -70,6 +70,15 @@ pub fn serve(
 ) -> Result<ServeStats, LinkError> {
     quiet_logs();
     let [_, _, control] = service_names(board)?;
+    // The image first: hosts find the services only once it is loaded (on
+    // every rank of a distributed run).
+    let mut chip = None;
+    if let Some(img) = image {
+        load(&img, registry, &mut leader, &mut chip).map_err(LinkError::Image)?;
+    }
+    if let Some(c) = &mut chip {
+        c.set_timing(costs);
+    }
     let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
     let (write_service, read_service) = frame_services(&node, board)?;
     // One server per board: the control service holds one server port.
@@ -92,13 +101,6 @@ pub fn serve(
     let frames_in = write_service.subscriber_builder().create().map_err(iox("the write subscriber"))?;
     let frames_out = read_service.publisher_builder().create().map_err(iox("the read publisher"))?;
 
-    let mut chip = None;
-    if let Some(img) = image {
-        load(&img, registry, &mut leader, &mut chip).map_err(LinkError::Image)?;
-    }
-    if let Some(c) = &mut chip {
-        c.set_timing(costs);
-    }
     let mut errors = 0u32;
     let mut buffers = super::FrameBuffers::default();
     let mut stats = ServeStats::default();
