@@ -8,8 +8,9 @@ use crate::netlist::{self, Network};
 use crate::{Compiled, NetlistError};
 
 /// Every shipped netlist file: (file name, text).
-pub const FILES: [(&str, &str); 3] = [
+pub const FILES: [(&str, &str); 4] = [
     ("one_joint.toml", include_str!("../netlists/one_joint.toml")),
+    ("reacher_joint.toml", include_str!("../netlists/reacher_joint.toml")),
     ("reacher.toml", include_str!("../netlists/reacher.toml")),
     ("jaco.toml", include_str!("../netlists/jaco.toml")),
 ];

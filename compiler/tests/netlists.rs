@@ -14,7 +14,9 @@ fn shipped_netlists_dir() -> std::path::PathBuf {
 
 #[test]
 fn shipped_netlists_match_the_papers_resources() {
-    for (name, cx, connections) in [("one_joint", 10, 8), ("reacher", 20, 18), ("jaco", 60, 66)] {
+    for (name, cx, connections) in
+        [("one_joint", 10, 8), ("reacher_joint", 10, 8), ("reacher", 20, 18), ("jaco", 60, 66)]
+    {
         let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
         let r = report(&c.image);
         assert_eq!((r.compartments, r.connections, r.cores, r.chips), (cx, connections, 1, 1), "{name}");

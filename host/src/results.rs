@@ -558,14 +558,18 @@ without them.";
 
 const TUNING_NOTES: &str = "\
 The host-side and CPU-network parameters are in `host/controllers.toml`; \
-the chip's are in `compiler/netlists/one_joint.toml`. The search is \
+the chip's are in `compiler/netlists/one_joint.toml` (Jaco's joints) and \
+`compiler/netlists/reacher_joint.toml` (Reacher's, ours: the paper uses one \
+joint network for both arms). The search is \
 `host experiment tune --arm jaco|reacher [--samples N] [--seed S] \
 [--controllers FILE]`: a seeded (1+1) evolution strategy on log-scaled \
 parameters. For Jaco it covers the joint baseline's gains, the angle step, \
 the chip's bias encoding, the CPU network's gains and weights, and the \
 chip network's PPC and facilitation-leaf decays and its four weights \
 (each candidate is compiled); for Reacher, the angle step behind the \
-calibration and the CPU network, PSI included. Each candidate runs the \
+calibration, the CPU network (PSI included), the chip's bias encoding and the \
+chip network's decays and weights, the last two judged on the movement \
+suite's tuning split, never its held-out one. Each candidate runs the \
 real experiments above; the loss is zero when every acceptance criterion \
 holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, ablation jerk \
 ratios ≥ 1.1, ablation speed ratios ≥ 1.03) and also asks for small final \
@@ -581,4 +585,8 @@ weight into the facilitation leaf was cut to match; and the velocity \
 feed-forward of the joint tracking was removed, because a finite \
 difference of the step-wise command put a jerk spike on every spike. The \
 paper's own values are kept where it gives them (τ_fac 500 ms, U_fac \
-0.005, τ_PSI 50 ms, g_max 1), except Reacher's U_PSI.";
+0.005, τ_PSI 50 ms, g_max 1), except Reacher's U_PSI. Reacher's chip network \
+started from Jaco's joint values with the dPPC → motor weight raised to 1.5 \
+and the chip's velocity gain to 0.5 (a hand sweep showed that its overshoot \
+came from weak braking of a torque-driven arm), then ran `--samples 2000 \
+--seed 1` and `--samples 1000 --seed 2`.";

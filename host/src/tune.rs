@@ -98,13 +98,22 @@ pub fn apply_netlist(net: &Network, values: &[f64; NETLIST.len()]) -> Network {
     net
 }
 
-/// One candidate: the controllers file and the chip network's parameters.
+/// One candidate: the controllers file and the chip networks' parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
     /// host/controllers.toml.
     pub ctl: Controllers,
-    /// The [`NETLIST`] parameters.
+    /// The [`NETLIST`] parameters of Jaco's joints (one_joint.toml).
     pub chip: [f64; NETLIST.len()],
+    /// The [`NETLIST`] parameters of Reacher's joints (reacher_joint.toml).
+    pub reacher_chip: [f64; NETLIST.len()],
+}
+
+impl Candidate {
+    /// `ctl` with the chip parameters of the shipped networks `nets`.
+    pub fn new(ctl: Controllers, nets: &(Network, Network)) -> Self {
+        Candidate { ctl, chip: read_netlist(&nets.0), reacher_chip: read_netlist(&nets.1) }
+    }
 }
 
 /// One searched parameter: its name, range and access.
@@ -122,6 +131,9 @@ macro_rules! knob {
     };
     (chip $k:literal, $lo:expr, $hi:expr) => {
         Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.chip[$k], set: |c, v| c.chip[$k] = v }
+    };
+    (reacher_chip $k:literal, $lo:expr, $hi:expr) => {
+        Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.reacher_chip[$k], set: |c, v| c.reacher_chip[$k] = v }
     };
 }
 
@@ -153,6 +165,15 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.cpu.w_brake", 0.1, 10.0, reacher.snn.cpu.w_brake),
             knob!("reacher.snn.cpu.w_psi", 0.2, 5.0, reacher.snn.cpu.w_psi),
             knob!("reacher.snn.cpu.u_psi", 0.005, 0.1, reacher.snn.cpu.u_psi),
+            knob!("reacher.snn.encoding.error_gain", 0.05, 1.0, reacher.snn.encoding.error_gain),
+            knob!("reacher.snn.encoding.velocity_gain", 0.05, 5.0, reacher.snn.encoding.velocity_gain),
+            knob!(reacher_chip 0, 20.0, 2000.0),
+            knob!(reacher_chip 1, 20.0, 2000.0),
+            knob!(reacher_chip 2, 5.0, 200.0),
+            knob!(reacher_chip 3, 0.01, 2.0),
+            knob!(reacher_chip 4, 0.1, 4.0),
+            knob!(reacher_chip 5, 0.05, 6.0),
+            knob!(reacher_chip 6, 0.05, 4.0),
         ],
     }
 }
@@ -164,7 +185,29 @@ fn outside(value: Option<f64>, paper: f64, tol: f64) -> f64 {
 
 /// The shipped networks with the chip parameters of `c`.
 fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
-    Bench::from_networks(c.ctl, &apply_netlist(&nets.0, &c.chip), &apply_netlist(&nets.1, &c.chip))
+    Bench::from_networks(c.ctl, &apply_netlist(&nets.0, &c.chip), &apply_netlist(&nets.1, &c.reacher_chip))
+}
+
+/// How far the spiking controllers (chip and CPU) are from the movement
+/// suite's acceptance on Reacher's *tuning* split (never the held-out one):
+/// overshoot ≤ 2 %, within 5 mm by the end of the movement window, still
+/// and silent in the hold, and settled in the 2 % band soon.
+fn reacher_suite_loss(b: &Bench) -> Result<f64, HostError> {
+    use crate::suite;
+    let mut l = 0.0;
+    let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
+    for m in suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
+        for kind in kinds {
+            let rec = b.reacher(kind, &vec![(0.0, m.target)], suite::MOVE_S + suite::HOLD_S)?;
+            let r = suite::row(&m, [0.0, 0.0], &kind.name(), &rec, b.reacher_dt(), true);
+            l += 0.1 * (r.overshoot_pct - 2.0).max(0.0);
+            l += 200.0 * (r.final_distance_m - 0.005).max(0.0);
+            l += 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0);
+            l += 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0);
+            l += 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S);
+        }
+    }
+    Ok(l)
 }
 
 /// The loss of a candidate on `nets` (Jaco, Reacher): 0 when every
@@ -209,7 +252,9 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
         Arm::Reacher => {
             let rows = ex::ablation(&b)?;
             let j: Vec<f64> = rows.iter().map(|(r, _)| r.peak_jerk).collect();
-            let mut l = 4.0 * (1.1 - j[1] / j[0]).max(0.0) + 4.0 * (1.1 - j[2] / j[1]).max(0.0);
+            // The paper's ablation order is a check of its own: weigh it
+            // above the suite's many small terms.
+            let mut l = 20.0 * (1.1 - j[1] / j[0]).max(0.0) + 20.0 * (1.1 - j[2] / j[1]).max(0.0);
             // Each ablation moves faster (paper Fig. R1 B) ...
             let v: Vec<f64> = rows.iter().map(|(r, _)| r.peak_speed).collect();
             l += 4.0 * (1.03 - v[1] / v[0]).max(0.0) + 4.0 * (1.03 - v[2] / v[1]).max(0.0);
@@ -223,6 +268,8 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             l += 0.2 * m.end_effector_step.settling_time_s.unwrap_or(2.0 * ex::REACHER_SECONDS);
             let (dists, _) = ex::human(&b)?;
             l += 5.0 * dists.iter().map(|d| (d - 0.01).max(0.0)).sum::<f64>();
+            // The chip network, on the suite's tuning movements.
+            l += reacher_suite_loss(&b)?;
             Ok(l)
         }
     }
@@ -255,13 +302,18 @@ pub fn search(
     let nets = crate::experiment::shipped_networks()?;
     let knobs = knobs(arm);
     let mut rng = SplitMix(seed);
-    let start = Candidate { ctl: start, chip: read_netlist(&nets.0) };
+    let start = Candidate::new(start, &nets);
     let (mut best, mut best_loss) = (start, loss(&start, &nets, arm)?);
     log(&format!("start: loss {best_loss:.4}"));
     let mut step = 0.3;
+    // The host's and CPU network's knobs and the chip network's are
+    // perturbed in turn: their terms of the loss barely interact, so a
+    // change to one group is judged without the other's noise.
+    let groups = [false, true].map(|chip| knobs.iter().filter(|k| is_chip(k) == chip).count());
     for k in 0..samples {
         let mut cand = best;
-        for knob in &knobs {
+        let chip_turn = groups[0] == 0 || (groups[1] > 0 && k % 2 == 1);
+        for knob in knobs.iter().filter(|kn| is_chip(kn) == chip_turn) {
             // Perturb in log space, within the knob's range.
             let v = ((knob.get)(&best).ln() + step * unit(&mut rng)).exp().clamp(knob.lo, knob.hi);
             (knob.set)(&mut cand, v);
@@ -279,29 +331,41 @@ pub fn search(
     Ok(best)
 }
 
+/// Whether a knob belongs to the chip (its network or the chip encoding).
+fn is_chip(k: &Knob) -> bool {
+    NETLIST.iter().any(|(n, _)| *n == k.name) || k.name.contains(".encoding.")
+}
+
 /// `c` as a controllers.toml, with the searched parameters listed on top
 /// (the chip network's to be set in compiler/netlists/one_joint.toml).
 pub fn block(c: &Candidate, arm: Arm) -> String {
     let mut out = String::from("# host experiment tune: the searched parameters\n");
+    let netlist = match arm {
+        Arm::Jaco => "one_joint.toml: ",
+        Arm::Reacher => "reacher_joint.toml: ",
+    };
     for k in knobs(arm) {
-        let file = if NETLIST.iter().any(|(n, _)| *n == k.name) { "one_joint.toml: " } else { "" };
+        let file = if NETLIST.iter().any(|(n, _)| *n == k.name) { netlist } else { "" };
         out += &format!("#   {file}{} = {:.6}\n", k.name, (k.get)(c));
     }
     out + &toml::to_string(&c.ctl).expect("controllers serialize")
 }
 
 /// Writes `c` as files `host run` takes: `dir/controllers.toml` (the
-/// [`block`]) and the shipped netlists, `one_joint.toml` carrying the chip
-/// network's tuned values (comments and layout kept). Returns the paths.
+/// [`block`]) and the shipped netlists, `one_joint.toml` (Jaco's joints) and
+/// `reacher_joint.toml` (Reacher's) carrying the chip networks' tuned values
+/// (comments and layout kept). Returns the paths.
 pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, HostError> {
     let io = |p: &std::path::Path| {
         let path = p.display().to_string();
         move |source| HostError::Io { path: path.clone(), err: source }
     };
     let mut written = compiler::shipped::write_all(dir).map_err(io(dir))?;
-    let one_joint = dir.join("one_joint.toml");
-    let text = std::fs::read_to_string(&one_joint).map_err(io(&one_joint))?;
-    std::fs::write(&one_joint, tuned_one_joint(&text, &c.chip)).map_err(io(&one_joint))?;
+    for (file, values) in [("one_joint.toml", &c.chip), ("reacher_joint.toml", &c.reacher_chip)] {
+        let path = dir.join(file);
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        std::fs::write(&path, tuned_one_joint(&text, values)).map_err(io(&path))?;
+    }
     let ctl = dir.join("controllers.toml");
     std::fs::write(&ctl, block(c, arm)).map_err(io(&ctl))?;
     written.push(ctl);
@@ -357,6 +421,8 @@ mod tests {
         assert_eq!(Controllers::parse(&text, "written").unwrap(), c.ctl);
         let one_joint = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();
         assert!(one_joint.contains("# Reciprocal inhibition between the antagonists."), "comments are kept");
+        let reacher = compiler::netlist::load(&dir.join("reacher.toml")).unwrap();
+        assert_eq!(read_netlist(&reacher), c.reacher_chip, "Reacher's joints keep their own values");
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -378,7 +444,7 @@ mod tests {
 
     fn shipped_candidate() -> Candidate {
         let nets = crate::experiment::shipped_networks().unwrap();
-        Candidate { ctl: crate::config::shipped(), chip: read_netlist(&nets.0) }
+        Candidate::new(crate::config::shipped(), &nets)
     }
 
     #[test]
@@ -432,7 +498,7 @@ mod tests {
         let run = || search(start, Arm::Reacher, 1, 7, &mut |_| {}).unwrap();
         let best = run();
         assert_eq!(best, run(), "same seed, same answer");
-        let first = Candidate { ctl: start, chip: read_netlist(&nets.0) };
+        let first = Candidate::new(start, &nets);
         assert!(loss(&best, &nets, Arm::Reacher).unwrap() <= loss(&first, &nets, Arm::Reacher).unwrap());
     }
 }
