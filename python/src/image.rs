@@ -218,7 +218,7 @@ pub fn compile(
     Ok(Image { image: compiled.image, discretization: Some(compiled.report) })
 }
 
-/// The text of a shipped netlist: `one_joint`, `reacher` or `jaco`.
+/// The text of a shipped netlist: `one_joint`, `reacher_joint`, `reacher` or `jaco`.
 #[pyfunction]
 pub fn shipped_netlist(name: &str) -> PyResult<&'static str> {
     compiler::shipped::FILES.iter().find(|(f, _)| f.trim_end_matches(".toml") == name).map(|(_, t)| *t).ok_or_else(
@@ -232,7 +232,7 @@ pub fn shipped_netlist(name: &str) -> PyResult<&'static str> {
     )
 }
 
-/// The shipped controller `name` (`one_joint`, `reacher`, `jaco`), compiled.
+/// The shipped controller `name` (`one_joint`, `reacher_joint`, `reacher`, `jaco`), compiled.
 #[pyfunction]
 pub fn shipped(py: Python<'_>, name: &str) -> PyResult<Image> {
     if !compiler::shipped::names().any(|n| n == name) {
