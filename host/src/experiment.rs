@@ -99,6 +99,11 @@ impl Bench {
         metrics(rec, self.reacher.arm.timestep)
     }
 
+    /// Jaco's plant step, s.
+    pub fn jaco_dt(&self) -> f64 {
+        self.jaco.arm.timestep
+    }
+
     /// Reacher's plant step, s.
     pub fn reacher_dt(&self) -> f64 {
         self.reacher.arm.timestep

@@ -589,4 +589,7 @@ paper's own values are kept where it gives them (τ_fac 500 ms, U_fac \
 started from Jaco's joint values with the dPPC → motor weight raised to 1.5 \
 and the chip's velocity gain to 0.5 (a hand sweep showed that its overshoot \
 came from weak braking of a torque-driven arm), then ran `--samples 2000 \
---seed 1` and `--samples 1000 --seed 2`.";
+--seed 1` and `--samples 1000 --seed 2`. Both arms' losses include the spiking \
+controllers on the movement suite's tuning split (overshoot, final distance, \
+rest motion and spikes, settling); Jaco's last search was `--samples 300 \
+--seed 1` with the joint baseline's gains kept.";

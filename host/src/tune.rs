@@ -189,25 +189,42 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 }
 
 /// How far the spiking controllers (chip and CPU) are from the movement
-/// suite's acceptance on Reacher's *tuning* split (never the held-out one):
+/// suite's acceptance on `arm`'s *tuning* split (never the held-out one):
 /// overshoot ≤ 2 %, within 5 mm by the end of the movement window, still
 /// and silent in the hold, and settled in the 2 % band soon.
-fn reacher_suite_loss(b: &Bench) -> Result<f64, HostError> {
+fn suite_loss(b: &Bench, arm: Arm) -> Result<f64, HostError> {
     use crate::suite;
-    let mut l = 0.0;
     let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
-    for m in suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
-        for kind in kinds {
-            let rec = b.reacher(kind, &vec![(0.0, m.target)], suite::MOVE_S + suite::HOLD_S)?;
-            let r = suite::row(&m, [0.0, 0.0], &kind.name(), &rec, b.reacher_dt(), true);
-            l += 0.1 * (r.overshoot_pct - 2.0).max(0.0);
-            l += 200.0 * (r.final_distance_m - 0.005).max(0.0);
-            l += 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0);
-            l += 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0);
-            l += 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S);
+    let secs = suite::MOVE_S + suite::HOLD_S;
+    let mut rows = Vec::new();
+    match arm {
+        Arm::Jaco => {
+            for m in suite::jaco_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
+                for kind in kinds {
+                    let rec = b.jaco(kind, &vec![(0.0, m.target)], secs)?;
+                    rows.push(suite::row(&m, plant::arms::JACO_START, &kind.name(), &rec, b.jaco_dt(), true));
+                }
+            }
+        }
+        Arm::Reacher => {
+            for m in suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
+                for kind in kinds {
+                    let rec = b.reacher(kind, &vec![(0.0, m.target)], secs)?;
+                    rows.push(suite::row(&m, [0.0, 0.0], &kind.name(), &rec, b.reacher_dt(), true));
+                }
+            }
         }
     }
-    Ok(l)
+    Ok(rows
+        .iter()
+        .map(|r| {
+            0.1 * (r.overshoot_pct - 2.0).max(0.0)
+                + 200.0 * (r.final_distance_m - 0.005).max(0.0)
+                + 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0)
+                + 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0)
+                + 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S)
+        })
+        .sum())
 }
 
 /// The loss of a candidate on `nets` (Jaco, Reacher): 0 when every
@@ -247,6 +264,8 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
                 .map(|s| s.2)
                 .sum();
             l += 0.002 * hunting as f64;
+            // The spiking controllers on the suite's tuning movements.
+            l += suite_loss(&b, arm)?;
             Ok(l)
         }
         Arm::Reacher => {
@@ -269,7 +288,7 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             let (dists, _) = ex::human(&b)?;
             l += 5.0 * dists.iter().map(|d| (d - 0.01).max(0.0)).sum::<f64>();
             // The chip network, on the suite's tuning movements.
-            l += reacher_suite_loss(&b)?;
+            l += suite_loss(&b, arm)?;
             Ok(l)
         }
     }

@@ -42,7 +42,12 @@ fn the_shipped_netlist_written_out_runs_like_the_default_and_a_changed_copy_diff
     }
     // A renamed copy with a stronger motor drive: it runs, and moves differently.
     let text = std::fs::read_to_string(cwd.join("nets/one_joint.toml")).unwrap();
-    std::fs::write(cwd.join("nets/my_joint.toml"), text.replace("weight = 0.5598", "weight = 0.9")).unwrap();
+    let at = text.find("from = \"fac_e_root\"").expect("the facilitation root drives E");
+    let w = at + text[at..].find("weight = ").expect("its weight");
+    let end = w + text[w..].find('\n').expect("a line of its own");
+    let stronger = format!("{}weight = 0.9{}", &text[..w], &text[end..]);
+    assert_ne!(stronger, text);
+    std::fs::write(cwd.join("nets/my_joint.toml"), stronger).unwrap();
     let jaco = std::fs::read_to_string(cwd.join("nets/jaco.toml")).unwrap();
     std::fs::write(cwd.join("nets/my_jaco.toml"), jaco.replace("one_joint.toml", "my_joint.toml")).unwrap();
     ok(&run("host", &["run", "--duration", "1", "--netlist", "nets/my_jaco.toml", "--out", "mine"], &cwd));
