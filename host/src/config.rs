@@ -105,17 +105,19 @@ mod tests {
 
     #[test]
     fn numbers_out_of_range_are_refused_with_their_key() {
-        for (from, to, key) in [
-            ("w_motor = 6.635828", "w_motor = inf", "jaco.snn.cpu.w_motor is not a finite number"),
-            ("w_motor = 6.635828", "w_motor = 1e300", "jaco.snn.cpu.w_motor = 1e+300 is outside"),
-            ("velocity_window_steps = 10", "velocity_window_steps = 0", "velocity_window_steps = 0 is outside"),
-            (
-                "angle_step_rad = 0.00132",
-                "angle_step_rad = -0.001",
-                "jaco.snn.angle_step_rad = -0.001 must be positive",
-            ),
+        // The first line setting `key` (Jaco's, which comes first), whatever
+        // value the tuning shipped.
+        let set = |key: &str, value: &str| {
+            let at = SHIPPED.find(&format!("\n{key} = ")).expect("the shipped file sets the key") + 1;
+            let end = at + SHIPPED[at..].find('\n').expect("a line of its own");
+            format!("{}{key} = {value}{}", &SHIPPED[..at], &SHIPPED[end..])
+        };
+        for (bad, key) in [
+            (set("w_motor", "inf"), "jaco.snn.cpu.w_motor is not a finite number"),
+            (set("w_motor", "1e300"), "jaco.snn.cpu.w_motor = 1e+300 is outside"),
+            (set("velocity_window_steps", "0"), "velocity_window_steps = 0 is outside"),
+            (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
         ] {
-            let bad = SHIPPED.replacen(from, to, 1);
             let e = Controllers::parse(&bad, "x.toml").unwrap_err();
             assert!(e.starts_with("x.toml: ") && e.contains(key), "{e}");
         }
