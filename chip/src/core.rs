@@ -12,9 +12,10 @@
 use crate::arith::{bias_value, decay_trunc0_24, wrap_signed};
 use crate::image::{CoreImage, Image};
 use crate::mesh::Hops;
-use crate::routing::{self, CoreRoutes, SynapseEntry};
+use crate::routing::{self, CoreRoutes, Route, SynapseEntry};
 use crate::spec::MAX_COMPARTMENTS;
 use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT};
+use crate::table::Table;
 use crate::tree::{join, JoinOp, StackEntry, StackIn, StackOut, ThresholdBehavior};
 use crate::types::CoreAddr;
 use std::collections::HashMap;
@@ -235,7 +236,9 @@ pub struct Board {
     /// The cores, in image order.
     pub cores: Vec<CoreConfig>,
     /// Every input axon's synapses (see `routing`).
-    pub synapses: Vec<SynapseEntry>,
+    pub synapses: Table<SynapseEntry>,
+    /// Every core's routes, in send order (see `routing`).
+    pub routes: Table<Route>,
 }
 
 impl Board {
@@ -257,20 +260,20 @@ impl Board {
                 }
             }
         }
-        bytes
+        bytes + self.routes.bytes()
     }
 
     /// Bytes of the synapse store.
     pub fn synapse_bytes(&self) -> usize {
-        self.synapses.capacity() * std::mem::size_of::<SynapseEntry>()
+        self.synapses.bytes()
     }
 
     /// Expands a validated image.
     pub fn new(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> Self {
-        let (synapses, routes) = routing::build(image, core_index);
+        let routing = routing::build(image, core_index);
         let mut shared = SharedDynamics::new();
-        let cores = image.cores.iter().zip(routes).map(|(c, r)| CoreConfig::new(c, r, &mut shared)).collect();
-        Board { cores, synapses }
+        let cores = image.cores.iter().zip(routing.cores).map(|(c, r)| CoreConfig::new(c, r, &mut shared)).collect();
+        Board { cores, synapses: routing.store.into(), routes: routing.routes.into() }
     }
 }
 
@@ -368,14 +371,31 @@ impl Dendrites {
     /// next step): the axon's synapses `list` wait to be added in.
     #[inline(always)]
     pub fn queue(&mut self, list: &[SynapseEntry], s: u32) {
-        let q = &mut self.queued[s as usize & 1];
-        q.axons += 1;
         // One synapse is common (a spike per target): skip the memcpy call.
         if let [syn] = list {
-            q.synapses.push(*syn);
-        } else {
-            q.synapses.extend_from_slice(list);
+            return self.queue_one(*syn, s);
         }
+        let q = &mut self.queued[s as usize & 1];
+        q.axons += 1;
+        q.synapses.extend_from_slice(list);
+    }
+
+    /// [`Dendrites::queue`] for the axon route `r` leads to, its list in
+    /// `store` unless the route holds its one synapse.
+    #[inline(always)]
+    pub fn queue_route(&mut self, r: Route, store: &[SynapseEntry], s: u32) {
+        match r.single() {
+            Some(syn) => self.queue_one(syn, s),
+            None => self.queue(r.synapses(store), s),
+        }
+    }
+
+    /// [`Dendrites::queue`] for a list of one synapse.
+    #[inline(always)]
+    pub fn queue_one(&mut self, syn: SynapseEntry, s: u32) {
+        let q = &mut self.queued[s as usize & 1];
+        q.axons += 1;
+        q.synapses.push(syn);
     }
 
     /// §1 step 2 for step `t`: every queued synapse adds into the slot of
@@ -584,16 +604,16 @@ impl CoreState {
         self.update(cfg, dend, t);
     }
 
-    /// What the core did in the last step; `cfg` is its configuration and
-    /// `cores` the board's. The send side (messages and hops) is summed here
+    /// What the core did in the last step; `cfg` is its configuration on
+    /// `board`. The send side (messages and hops) is summed here
     /// from the spikes in `fired`, so the step itself never counts hops.
-    pub fn counts(&self, cfg: &CoreConfig, cores: &[CoreConfig]) -> CoreCounts {
+    pub fn counts(&self, cfg: &CoreConfig, board: &Board) -> CoreCounts {
         let mut hops = Hops::default();
         let mut msgs = 0;
         for &cx in &self.fired {
-            for r in cfg.routes.out(cx as usize) {
+            for r in cfg.routes.out(cx as usize, &board.routes) {
                 msgs += 1;
-                hops.add(crate::mesh::hops(cfg.addr, cores[r.core as usize].addr));
+                hops.add(crate::mesh::hops(cfg.addr, board.cores[r.core()].addr));
             }
         }
         CoreCounts {

@@ -471,7 +471,7 @@ impl Chip {
             let (spikes, syn_ops) = st.activity();
             words.extend([spikes, syn_ops]);
             if d.timing {
-                let k = st.counts(&self.board.cores[c], &self.board.cores);
+                let k = st.counts(&self.board.cores[c], &self.board);
                 words.extend([
                     k.axons_in,
                     k.syn_ops,
@@ -670,7 +670,7 @@ impl Chip {
             let dist = self.dist.as_ref();
             let cores = self.board.cores.iter().zip(self.cores.states()).enumerate().map(|(k, (c, s))| match dist {
                 Some(d) if !d.owns(k) => (c.addr, d.remote_counts[k]),
-                _ => (c.addr, s.counts(c, &self.board.cores)),
+                _ => (c.addr, s.counts(c, &self.board)),
             });
             t.last = t.table.step(cores, &self.mgmt, t.tiles, t.chips);
             t.total.accumulate(&t.last);
@@ -930,7 +930,7 @@ impl Chip {
         let dist = self.dist.as_ref();
         self.board.cores.iter().zip(self.cores.states()).enumerate().map(move |(k, (c, s))| match dist {
             Some(d) if !d.owns(k) => (c.addr, d.remote_counts[k]),
-            _ => (c.addr, s.counts(c, &self.board.cores)),
+            _ => (c.addr, s.counts(c, &self.board)),
         })
     }
 

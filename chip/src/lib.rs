@@ -44,6 +44,7 @@ pub mod routing;
 pub mod shard;
 pub mod snip;
 pub mod spec;
+pub mod table;
 pub mod timing;
 pub mod tree;
 pub mod types;

@@ -8,7 +8,8 @@
 //! short sequential runs, and a step's delivery streams through the store
 //! instead of jumping between cores' tables; every synapse is still stored
 //! exactly once. Each list starts with a header entry holding its length,
-//! so a route is 8 bytes: its core and where its list starts.
+//! so a route is 8 bytes: its core and where its list starts (or, for a list
+//! of one, the synapse itself).
 
 use crate::arith::weight_eff;
 use crate::image::Image;
@@ -93,41 +94,78 @@ impl SynapseList {
 }
 
 /// A spike's way to one input axon: the axon's core (its index in the
-/// board's core list) and the axon's synapses. Spikes between threads
+/// board's core list) and the axon's synapses. A list of one synapse, the
+/// common case when a compartment reaches many cores, is held in the route
+/// itself, so sending it reads no store; a longer one is the index of its
+/// header entry. Either way a route is 8 bytes. Spikes between threads
 /// travel as routes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Route {
-    /// Destination core index.
-    pub core: u32,
-    list: SynapseList,
+    /// Destination core index, with [`Route::INLINE`] set when `syn` is the
+    /// axon's one synapse.
+    core: u32,
+    /// The one synapse, or the list's start as [`SynapseEntry::to_word`].
+    syn: SynapseEntry,
 }
 
 impl Route {
-    /// The axon's synapses in `store`.
-    #[inline(always)]
-    pub fn synapses(self, store: &[SynapseEntry]) -> &[SynapseEntry] {
-        self.list.synapses(store)
+    const INLINE: u32 = 1 << 31;
+
+    /// The route to the axon whose synapses are `list` in `store`; `core`
+    /// is below 2^31 (a board has at most 2^16 · 128 cores).
+    fn new(core: u32, list: SynapseList, store: &[SynapseEntry]) -> Self {
+        debug_assert!(core < Self::INLINE);
+        match list.synapses(store) {
+            [one] => Route { core: core | Self::INLINE, syn: *one },
+            _ => Route { core, syn: SynapseEntry::from_word(list.start) },
+        }
     }
 
-    /// The route as two words (core, list), for spikes that cross processes:
-    /// every process holds the same store, so the list index means the same.
+    /// Destination core index.
+    #[inline(always)]
+    pub fn core(self) -> usize {
+        (self.core & !Self::INLINE) as usize
+    }
+
+    /// The axon's one synapse, if the route holds it.
+    #[inline(always)]
+    pub fn single(self) -> Option<SynapseEntry> {
+        (self.core & Self::INLINE != 0).then_some(self.syn)
+    }
+
+    /// The axon's synapses, from the route or from `store`.
+    #[inline(always)]
+    pub fn synapses<'a>(&'a self, store: &'a [SynapseEntry]) -> &'a [SynapseEntry] {
+        if self.core & Self::INLINE != 0 {
+            std::slice::from_ref(&self.syn)
+        } else {
+            SynapseList { start: self.syn.to_word() }.synapses(store)
+        }
+    }
+
+    /// The route as two words, for spikes that cross processes: every
+    /// process holds the same store, so a list index means the same.
     pub fn to_words(self) -> [u32; 2] {
-        [self.core, self.list.start]
+        [self.core, self.syn.to_word()]
     }
 
     /// A route from [`Route::to_words`], if it names a core below `cores`
-    /// and a list inside `store`.
+    /// and, when it is a list, one inside `store`.
     pub fn from_words(w: [u32; 2], cores: usize, store: &[SynapseEntry]) -> Option<Self> {
+        let r = Route { core: w[0], syn: SynapseEntry::from_word(w[1]) };
         let start = w[1] as usize;
-        let fits = (w[0] as usize) < cores && start < store.len() && start + 1 + store[start].len() <= store.len();
-        fits.then_some(Route { core: w[0], list: SynapseList { start: w[1] } })
+        let list_fits = || start < store.len() && start + 1 + store[start].len() <= store.len();
+        (r.core() < cores && (w[0] & Self::INLINE != 0 || list_fits())).then_some(r)
     }
 
-    /// Starts fetching the axon's list (without reading its length, which
-    /// would wait for the very line being fetched).
+    /// Starts fetching the axon's list, if it has one in the store (by its
+    /// address alone: reading its length would wait for the very line
+    /// being fetched).
     #[inline(always)]
     pub fn prefetch(self, store: &[SynapseEntry]) {
-        crate::shard::prefetch(store.as_ptr().wrapping_add(self.list.start as usize));
+        if self.core & Self::INLINE == 0 {
+            crate::shard::prefetch(store.as_ptr().wrapping_add(self.syn.to_word() as usize));
+        }
     }
 }
 
@@ -136,16 +174,17 @@ impl Route {
 pub struct CoreRoutes {
     /// Per input axon, its synapses (for spikes from the host and stimuli).
     pub axons: Vec<SynapseList>,
-    /// Per compartment, where its routes start in `out` (CSR, one extra entry).
+    /// Per compartment, where its routes start in the board's route table
+    /// (CSR, one extra entry).
     out_start: Vec<u32>,
-    out: Vec<Route>,
 }
 
 impl CoreRoutes {
-    /// The routes a spike of compartment `cx` takes, in image order.
+    /// The routes a spike of compartment `cx` takes, in image order, from
+    /// the board's route table `all`.
     #[inline(always)]
-    pub fn out(&self, cx: usize) -> &[Route] {
-        &self.out[self.out_start[cx] as usize..self.out_start[cx + 1] as usize]
+    pub fn out<'a>(&self, cx: usize, all: &'a [Route]) -> &'a [Route] {
+        &all[self.out_start[cx] as usize..self.out_start[cx + 1] as usize]
     }
 
     /// Starts fetching where `cx`'s routes are.
@@ -157,18 +196,29 @@ impl CoreRoutes {
     /// Bytes held, for the memory report.
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
-        self.axons.capacity() * size_of::<SynapseList>()
-            + self.out.capacity() * size_of::<Route>()
-            + self.out_start.capacity() * size_of::<u32>()
+        self.axons.capacity() * size_of::<SynapseList>() + self.out_start.capacity() * size_of::<u32>()
     }
+}
+
+/// Where every spike of the board goes: the synapse store, the route table
+/// (every core's routes, core by core, compartment by compartment) and each
+/// core's index into both.
+pub struct Routing {
+    /// Every input axon's synapses.
+    pub store: Vec<SynapseEntry>,
+    /// Every output axon's route, in send order.
+    pub routes: Vec<Route>,
+    /// Per core, its axons' lists and its compartments' route ranges.
+    pub cores: Vec<CoreRoutes>,
 }
 
 /// Builds the store and every core's routes for a validated `image`;
 /// `core_index` maps a core address to its index in the image's core list.
-pub fn build(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> (Vec<SynapseEntry>, Vec<CoreRoutes>) {
+pub fn build(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> Routing {
     let total: usize =
         image.cores.iter().map(|c| c.input_axons.iter().map(|a| 1 + a.synapses.len()).sum::<usize>()).sum();
     let mut store = Vec::with_capacity(total);
+    let mut out = Vec::with_capacity(image.cores.iter().map(|c| c.output_axons.len()).sum());
     const UNPLACED: SynapseList = SynapseList { start: u32::MAX };
     let mut routes: Vec<CoreRoutes> = image
         .cores
@@ -176,10 +226,9 @@ pub fn build(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> (Vec<Synaps
         .map(|c| CoreRoutes {
             axons: vec![UNPLACED; c.input_axons.len()],
             out_start: vec![0; c.compartments.len() + 1],
-            out: Vec::with_capacity(c.output_axons.len()),
         })
         .collect();
-    let mut place = |routes: &mut [CoreRoutes], core: usize, axon: usize| -> SynapseList {
+    let place = |store: &mut Vec<SynapseEntry>, routes: &mut [CoreRoutes], core: usize, axon: usize| -> SynapseList {
         let r = &mut routes[core].axons[axon];
         if r.start == u32::MAX {
             let img = &image.cores[core];
@@ -197,13 +246,13 @@ pub fn build(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> (Vec<Synaps
         // Output axons grouped by source compartment, in image order.
         let mut order: Vec<usize> = (0..img.output_axons.len()).collect();
         order.sort_by_key(|&k| img.output_axons[k].source);
+        routes[c].out_start[0] = out.len() as u32;
         for k in order {
             let o = img.output_axons[k];
             let dest = core_index(o.target.core) as usize;
-            let list = place(&mut routes, dest, o.target.axon as usize);
-            let r = &mut routes[c];
-            r.out.push(Route { core: dest as u32, list });
-            r.out_start[o.source as usize + 1] += 1;
+            let list = place(&mut store, &mut routes, dest, o.target.axon as usize);
+            out.push(Route::new(dest as u32, list, &store));
+            routes[c].out_start[o.source as usize + 1] += 1;
         }
         let r = &mut routes[c];
         for i in 0..img.compartments.len() {
@@ -213,8 +262,8 @@ pub fn build(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> (Vec<Synaps
     // Axons no output axon reaches (driven by the host or stimuli only).
     for (c, img) in image.cores.iter().enumerate() {
         for a in 0..img.input_axons.len() {
-            place(&mut routes, c, a);
+            place(&mut store, &mut routes, c, a);
         }
     }
-    (store, routes)
+    Routing { store, routes: out, cores: routes }
 }

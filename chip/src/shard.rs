@@ -14,25 +14,15 @@ use crate::core::{Board, CoreConfig, CoreState, Dendrites};
 use crate::image::Image;
 use crate::routing::{Route, SynapseEntry};
 
-/// Spikes from one shard to another in one step. A route to a single
-/// synapse travels as that synapse, read by the sender from its own part of
-/// the store; a longer one travels as the route (12 bytes), and the
-/// receiver fetches its list ahead while it delivers.
+/// Spikes from one shard to another in one step, as their routes: a
+/// single synapse travels inside its route, and the receiver fetches a
+/// longer list ahead while it delivers.
 #[derive(Debug, Default)]
 struct Mailbox {
     routes: Vec<Route>,
-    synapses: Vec<(u32, SynapseEntry)>,
 }
 
 impl Mailbox {
-    #[inline(always)]
-    fn post(&mut self, r: Route, store: &[SynapseEntry]) {
-        match r.synapses(store) {
-            [syn] => self.synapses.push((r.core, *syn)),
-            _ => self.routes.push(r),
-        }
-    }
-
     /// Queues everything for step `t` on the receiver's cores (`first` is
     /// its first core) and empties the box.
     fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, store: &[SynapseEntry], t: u32) {
@@ -40,47 +30,31 @@ impl Mailbox {
             if let Some(ahead) = self.routes.get(i + 4 * AHEAD) {
                 ahead.prefetch(store);
             }
-            dendrites[r.core as usize - first].queue(r.synapses(store), t);
-        }
-        for (core, syn) in &self.synapses {
-            dendrites[*core as usize - first].queue(std::slice::from_ref(syn), t);
+            dendrites[r.core() - first].queue_route(*r, store, t);
         }
         self.routes.clear();
-        self.synapses.clear();
     }
-}
 
-impl Mailbox {
-    /// Appends the box as words (routes, then single synapses, each
-    /// preceded by its count) and empties it.
+    /// Appends the box as words (the route count, then each route's two
+    /// words) and empties it.
     fn pack(&mut self, out: &mut Vec<u32>) {
         out.push(self.routes.len() as u32);
         out.extend(self.routes.iter().flat_map(|r| r.to_words()));
-        out.push(self.synapses.len() as u32);
-        out.extend(self.synapses.iter().flat_map(|(core, s)| [*core, s.to_word()]));
         self.routes.clear();
-        self.synapses.clear();
     }
 
     /// Fills the box from [`Mailbox::pack`]'s words; `None` if they are
     /// malformed or name a core of another shard (`cores` are the shard's).
     fn unpack(&mut self, words: &[u32], cores: std::ops::Range<usize>, store: &[SynapseEntry]) -> Option<()> {
         let n = *words.first()? as usize;
-        let routes = words.get(1..1 + 2 * n)?;
-        let rest = &words[1 + 2 * n..];
-        let m = *rest.first()? as usize;
-        let syns = rest.get(1..1 + 2 * m)?;
-        if rest.len() != 1 + 2 * m {
+        let routes = words.get(1..)?;
+        if routes.len() != 2 * n {
             return None;
         }
         for w in routes.chunks_exact(2) {
             let r = Route::from_words([w[0], w[1]], cores.end, store)?;
-            cores.contains(&(r.core as usize)).then_some(())?;
+            cores.contains(&r.core()).then_some(())?;
             self.routes.push(r);
-        }
-        for w in syns.chunks_exact(2) {
-            cores.contains(&(w[0] as usize)).then_some(())?;
-            self.synapses.push((w[0], SynapseEntry::from_word(w[1])));
         }
         Some(())
     }
@@ -133,26 +107,27 @@ impl Shard {
         // be fetched while this one is sent: the compartment's route range
         // 3·AHEAD spikes on, its routes 2·AHEAD on, their synapses AHEAD on.
         let routes = |c: u32| &board.cores[first + c as usize].routes;
+        let all = &board.routes[..];
         let sends = &self.sends;
         for (i, &(c, cx)) in sends.iter().enumerate() {
             if let Some(&(c, cx)) = sends.get(i + 3 * AHEAD) {
                 routes(c).prefetch_range(cx as usize);
             }
             if let Some(&(c, cx)) = sends.get(i + 2 * AHEAD) {
-                let out = routes(c).out(cx as usize);
+                let out = routes(c).out(cx as usize, all);
                 prefetch(out.as_ptr());
                 prefetch(out.as_ptr_range().end);
             }
             if let Some(&(c, cx)) = sends.get(i + AHEAD) {
-                for r in routes(c).out(cx as usize) {
+                for r in routes(c).out(cx as usize, all) {
                     r.prefetch(store);
                 }
             }
-            for &r in routes(c).out(cx as usize) {
+            for &r in routes(c).out(cx as usize, all) {
                 // Shards are runs of cores: one compare tells ours from theirs.
-                match self.dendrites.get_mut((r.core as usize).wrapping_sub(first)) {
-                    Some(d) => d.queue(r.synapses(store), t + 1),
-                    None => self.outgoing[owner[r.core as usize] as usize].post(r, store),
+                match self.dendrites.get_mut(r.core().wrapping_sub(first)) {
+                    Some(d) => d.queue_route(r, store, t + 1),
+                    None => self.outgoing[owner[r.core()] as usize].routes.push(r),
                 }
             }
         }
@@ -290,10 +265,7 @@ impl Cores {
 
     /// Bytes of state: compartments, accumulators, queues and mail.
     pub fn bytes(&self) -> usize {
-        let mail = |m: &Mailbox| {
-            m.routes.capacity() * std::mem::size_of::<Route>()
-                + m.synapses.capacity() * std::mem::size_of::<(u32, SynapseEntry)>()
-        };
+        let mail = |m: &Mailbox| m.routes.capacity() * std::mem::size_of::<Route>();
         self.shards
             .iter()
             .map(|s| {
