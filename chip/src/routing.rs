@@ -160,12 +160,14 @@ impl Route {
 
     /// Starts fetching the axon's list, if it has one in the store (by its
     /// address alone: reading its length would wait for the very line
-    /// being fetched).
+    /// being fetched). Branch-free, since routes of both kinds mix.
     #[inline(always)]
     pub fn prefetch(self, store: &[SynapseEntry]) {
-        if self.core & Self::INLINE == 0 {
-            crate::shard::prefetch(store.as_ptr().wrapping_add(self.syn.to_word() as usize));
-        }
+        // All ones for a route that holds its synapse: fetch the store's
+        // first line, which costs nothing, rather than branch.
+        let inline = ((self.core as i32) >> 31) as u32;
+        let start = self.syn.to_word() & !inline;
+        crate::shard::prefetch(store.as_ptr().wrapping_add(start as usize));
     }
 }
 

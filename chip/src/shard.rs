@@ -14,32 +14,50 @@ use crate::core::{Board, CoreConfig, CoreState, Dendrites};
 use crate::image::Image;
 use crate::routing::{Route, SynapseEntry};
 
-/// Spikes from one shard to another in one step, as their routes: a
-/// single synapse travels inside its route, and the receiver fetches a
-/// longer list ahead while it delivers.
+/// Spikes from one shard to another in one step: routes that hold their
+/// one synapse apart from those to longer lists, so that delivering either
+/// kind is a loop without a branch per spike (the receiver fetches the
+/// longer lists ahead).
 #[derive(Debug, Default)]
 struct Mailbox {
+    singles: Vec<(u32, SynapseEntry)>,
     routes: Vec<Route>,
 }
 
 impl Mailbox {
+    #[inline(always)]
+    fn post(&mut self, r: Route) {
+        match r.single() {
+            Some(syn) => self.singles.push((r.core() as u32, syn)),
+            None => self.routes.push(r),
+        }
+    }
+
     /// Queues everything for step `t` on the receiver's cores (`first` is
     /// its first core) and empties the box.
     fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, store: &[SynapseEntry], t: u32) {
+        for &(core, syn) in &self.singles {
+            dendrites[core as usize - first].queue_one(syn, t);
+        }
         for (i, r) in self.routes.iter().enumerate() {
             if let Some(ahead) = self.routes.get(i + 4 * AHEAD) {
                 ahead.prefetch(store);
             }
-            dendrites[r.core() - first].queue_route(*r, store, t);
+            dendrites[r.core() - first].queue(r.synapses(store), t);
         }
+        self.singles.clear();
         self.routes.clear();
     }
 
-    /// Appends the box as words (the route count, then each route's two
-    /// words) and empties it.
+    /// Appends the box as words (the single-synapse count and each as
+    /// core and synapse, then the route count and each route's two words)
+    /// and empties it.
     fn pack(&mut self, out: &mut Vec<u32>) {
+        out.push(self.singles.len() as u32);
+        out.extend(self.singles.iter().flat_map(|(core, s)| [*core, s.to_word()]));
         out.push(self.routes.len() as u32);
         out.extend(self.routes.iter().flat_map(|r| r.to_words()));
+        self.singles.clear();
         self.routes.clear();
     }
 
@@ -47,9 +65,16 @@ impl Mailbox {
     /// malformed or name a core of another shard (`cores` are the shard's).
     fn unpack(&mut self, words: &[u32], cores: std::ops::Range<usize>, store: &[SynapseEntry]) -> Option<()> {
         let n = *words.first()? as usize;
-        let routes = words.get(1..)?;
-        if routes.len() != 2 * n {
+        let singles = words.get(1..1 + 2 * n)?;
+        let rest = &words[1 + 2 * n..];
+        let m = *rest.first()? as usize;
+        let routes = rest.get(1..)?;
+        if routes.len() != 2 * m {
             return None;
+        }
+        for w in singles.chunks_exact(2) {
+            cores.contains(&(w[0] as usize)).then_some(())?;
+            self.singles.push((w[0], SynapseEntry::from_word(w[1])));
         }
         for w in routes.chunks_exact(2) {
             let r = Route::from_words([w[0], w[1]], cores.end, store)?;
@@ -127,7 +152,7 @@ impl Shard {
                 // Shards are runs of cores: one compare tells ours from theirs.
                 match self.dendrites.get_mut(r.core().wrapping_sub(first)) {
                     Some(d) => d.queue_route(r, store, t + 1),
-                    None => self.outgoing[owner[r.core()] as usize].routes.push(r),
+                    None => self.outgoing[owner[r.core()] as usize].post(r),
                 }
             }
         }
@@ -265,7 +290,10 @@ impl Cores {
 
     /// Bytes of state: compartments, accumulators, queues and mail.
     pub fn bytes(&self) -> usize {
-        let mail = |m: &Mailbox| m.routes.capacity() * std::mem::size_of::<Route>();
+        let mail = |m: &Mailbox| {
+            m.routes.capacity() * std::mem::size_of::<Route>()
+                + m.singles.capacity() * std::mem::size_of::<(u32, SynapseEntry)>()
+        };
         self.shards
             .iter()
             .map(|s| {
