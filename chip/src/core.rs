@@ -380,16 +380,6 @@ impl Dendrites {
         q.synapses.extend_from_slice(list);
     }
 
-    /// [`Dendrites::queue`] for the axon route `r` leads to, its list in
-    /// `store` unless the route holds its one synapse.
-    #[inline(always)]
-    pub fn queue_route(&mut self, r: Route, store: &[SynapseEntry], s: u32) {
-        match r.single() {
-            Some(syn) => self.queue_one(syn, s),
-            None => self.queue(r.synapses(store), s),
-        }
-    }
-
     /// [`Dendrites::queue`] for a list of one synapse.
     #[inline(always)]
     pub fn queue_one(&mut self, syn: SynapseEntry, s: u32) {

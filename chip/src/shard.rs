@@ -151,7 +151,7 @@ impl Shard {
             for &r in routes(c).out(cx as usize, all) {
                 // Shards are runs of cores: one compare tells ours from theirs.
                 match self.dendrites.get_mut(r.core().wrapping_sub(first)) {
-                    Some(d) => d.queue_route(r, store, t + 1),
+                    Some(d) => d.queue(r.synapses(store), t + 1),
                     None => self.outgoing[owner[r.core()] as usize].post(r),
                 }
             }
