@@ -17,8 +17,30 @@ use crate::image::Image;
 use crate::snip::SnipRegistry;
 use crate::timing::CostTable;
 
-/// How long the host waits for any reply before it gives up.
+/// How long the host waits for a reply to a one-step frame or a status
+/// request before it gives up on the server.
 pub const REPLY_TIMEOUT: Duration = Duration::from_secs(1);
+/// What a frame's wait grows by per step beyond the first: a board that runs
+/// 100 steps a second (a full-size distributed board on a slow machine)
+/// still answers in time.
+pub const STEP_ALLOWANCE: Duration = Duration::from_millis(10);
+/// How long loading or resetting an image may take: a large board's
+/// image is read, checked and expanded on every rank.
+pub const LOAD_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// How long to wait for the reply to a frame of `steps` steps.
+pub fn frame_timeout(steps: u32) -> Duration {
+    REPLY_TIMEOUT + STEP_ALLOWANCE * steps.saturating_sub(1)
+}
+
+/// How long to wait for the response to control request `op`.
+fn control_timeout(op: u32) -> Duration {
+    if op == ControlOp::Load as u32 || op == ControlOp::Reset as u32 {
+        LOAD_TIMEOUT
+    } else {
+        REPLY_TIMEOUT
+    }
+}
 /// How long the server busy-polls after the last frame before it sleeps.
 const HOT_POLL: Duration = Duration::from_millis(20);
 /// How long an idle server sleeps between polls.
@@ -269,8 +291,8 @@ pub fn ping(board: &str, frame: &BiasFrame, n: usize) -> Result<Vec<f64>, LinkEr
                     break;
                 }
             }
-            if t.elapsed() > REPLY_TIMEOUT {
-                return Err(gone(board));
+            if t.elapsed() > frame_timeout(f.steps) {
+                return Err(gone(board, frame_timeout(f.steps)));
             }
             std::hint::spin_loop();
         }
@@ -402,7 +424,8 @@ impl IpcLink {
         Ok(link)
     }
 
-    /// Sends a control request and waits for its response (at most [`REPLY_TIMEOUT`]).
+    /// Sends a control request and waits for its response (at most
+    /// [`LOAD_TIMEOUT`] for a load or reset, [`REPLY_TIMEOUT`] otherwise).
     pub fn request(&mut self, req: &ControlRequest) -> Result<ControlResponse, LinkError> {
         ask(&self.control, req, &self.board)
     }
@@ -415,10 +438,6 @@ impl IpcLink {
         }
         self.clock = Some(r.time_step);
         Ok(r)
-    }
-
-    fn gone(&self) -> LinkError {
-        gone(&self.board)
     }
 
     /// The node, for waiting on signals.
@@ -454,8 +473,8 @@ impl Link for IpcLink {
                 self.clock = Some(reply.time_step);
                 return Ok(reply);
             }
-            if start.elapsed() > REPLY_TIMEOUT {
-                return Err(self.gone());
+            if start.elapsed() > frame_timeout(frame.steps) {
+                return Err(gone(&self.board, frame_timeout(frame.steps)));
             }
             std::hint::spin_loop();
         }
@@ -473,11 +492,12 @@ impl Link for IpcLink {
 
 type ControlPort = iceoryx2::port::client::Client<ipc::Service, ControlRequest, (), ControlResponse, ()>;
 
-fn gone(board: &str) -> LinkError {
-    LinkError::Disconnected(format!("on board '{board}' did not answer within {} s", REPLY_TIMEOUT.as_secs()))
+fn gone(board: &str, waited: Duration) -> LinkError {
+    let secs = waited.as_millis() as f64 / 1000.0;
+    LinkError::Disconnected(format!("on board '{board}' did not answer within {secs} s"))
 }
 
-/// Sends `req` on `control` and waits for the response (at most [`REPLY_TIMEOUT`]).
+/// Sends `req` on `control` and waits for the response (see [`control_timeout`]).
 fn ask(control: &ControlPort, req: &ControlRequest, board: &str) -> Result<ControlResponse, LinkError> {
     let pending = control.send_copy(*req).map_err(iox("sending a control request"))?;
     let start = Instant::now();
@@ -485,8 +505,8 @@ fn ask(control: &ControlPort, req: &ControlRequest, board: &str) -> Result<Contr
         if let Some(r) = pending.receive().map_err(iox("receiving a control response"))? {
             return Ok(*r.payload());
         }
-        if start.elapsed() > REPLY_TIMEOUT {
-            return Err(gone(board));
+        if start.elapsed() > control_timeout(req.op) {
+            return Err(gone(board, control_timeout(req.op)));
         }
         std::thread::yield_now();
     }
@@ -524,5 +544,24 @@ impl ControlClient {
 fn absent<E>(board: &str) -> impl Fn(E) -> LinkError + '_ {
     move |_| {
         LinkError::Disconnected(format!("on board '{board}' is not running (start `chipemu serve --board {board}`)"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waits_grow_with_the_work_asked() {
+        assert_eq!(frame_timeout(0), REPLY_TIMEOUT);
+        assert_eq!(frame_timeout(1), REPLY_TIMEOUT);
+        assert_eq!(frame_timeout(1001), REPLY_TIMEOUT + Duration::from_secs(10));
+        assert!(frame_timeout(u32::MAX) > Duration::from_secs(40_000_000), "no overflow");
+        assert_eq!(control_timeout(ControlOp::Load as u32), LOAD_TIMEOUT);
+        assert_eq!(control_timeout(ControlOp::Reset as u32), LOAD_TIMEOUT);
+        assert_eq!(control_timeout(ControlOp::Status as u32), REPLY_TIMEOUT);
+        let msg = gone("b", frame_timeout(1)).to_string();
+        assert!(msg.contains("did not answer within 1 s"), "{msg}");
+        assert!(gone("b", frame_timeout(3)).to_string().contains("within 1.02 s"));
     }
 }
