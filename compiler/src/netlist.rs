@@ -182,9 +182,21 @@ struct JointSpec {
     error_neg: Option<String>,
     rate_pos: Option<String>,
     rate_neg: Option<String>,
-    extensor: Option<String>,
-    flexor: Option<String>,
+    extensor: Option<MotorNames>,
+    flexor: Option<MotorNames>,
 }
+
+/// A joint's extensor or flexor: one output port, or several whose spikes
+/// all move the joint (motor units recruited at different drives).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum MotorNames {
+    One(String),
+    Many(Vec<String>),
+}
+
+/// The most output ports one side of a joint may name.
+pub const MAX_MOTOR_PORTS: usize = 8;
 
 // ---- the resolved network ----------------------------------------------------
 
@@ -366,10 +378,11 @@ pub struct Joint {
     pub rate_pos: String,
     /// Bias port driven by the joint's velocity when it decreases.
     pub rate_neg: String,
-    /// Spike probe whose spikes move the joint up (extensor, E).
-    pub extensor: String,
-    /// Spike probe whose spikes move the joint down (flexor, F).
-    pub flexor: String,
+    /// Spike probes whose spikes move the joint up (extensor, E): one, or
+    /// several motor units.
+    pub extensor: Vec<String>,
+    /// Spike probes whose spikes move the joint down (flexor, F).
+    pub flexor: Vec<String>,
     /// Where it was declared.
     pub loc: Loc,
 }
@@ -1156,12 +1169,33 @@ fn inline_synapses(
 
 fn joint(j: &JointSpec, prefix: &str, loc: &Loc, k: usize) -> Result<Joint, NetlistError> {
     let element = format!("joint {}", k + 1);
-    let named = [&j.error_pos, &j.error_neg, &j.rate_pos, &j.rate_neg, &j.extensor, &j.flexor];
-    let defaults = ["eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg", "e", "f"];
-    let given = named.iter().filter(|n| n.is_some()).count();
-    let names: Vec<String> = match (&j.prefix, given) {
-        (Some(p), 0) => defaults.iter().map(|d| format!("{prefix}{p}{d}")).collect(),
-        (None, 6) => named.iter().map(|n| format!("{prefix}{}", n.as_deref().unwrap_or_default())).collect(),
+    let motor = |m: &Option<MotorNames>, key: &str| -> Result<Option<Vec<String>>, NetlistError> {
+        let names = match m {
+            None => return Ok(None),
+            Some(MotorNames::One(n)) => vec![n.clone()],
+            Some(MotorNames::Many(v)) => v.clone(),
+        };
+        if names.is_empty() || names.len() > MAX_MOTOR_PORTS {
+            let rule = format!("{key} names 1 to {MAX_MOTOR_PORTS} output ports, not {}", names.len());
+            return Err(NetlistError::new(loc, element.clone(), rule));
+        }
+        Ok(Some(names.iter().map(|n| format!("{prefix}{n}")).collect()))
+    };
+    let (extensor, flexor) = (motor(&j.extensor, "extensor")?, motor(&j.flexor, "flexor")?);
+    let named = [&j.error_pos, &j.error_neg, &j.rate_pos, &j.rate_neg];
+    let given =
+        named.iter().filter(|n| n.is_some()).count() + usize::from(extensor.is_some()) + usize::from(flexor.is_some());
+    let (names, extensor, flexor): (Vec<String>, Vec<String>, Vec<String>) = match (&j.prefix, given) {
+        (Some(p), 0) => (
+            ["eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg"].iter().map(|d| format!("{prefix}{p}{d}")).collect(),
+            vec![format!("{prefix}{p}e")],
+            vec![format!("{prefix}{p}f")],
+        ),
+        (None, 6) => (
+            named.iter().map(|n| format!("{prefix}{}", n.as_deref().unwrap_or_default())).collect(),
+            extensor.unwrap_or_default(),
+            flexor.unwrap_or_default(),
+        ),
         (Some(_), _) => {
             return Err(NetlistError::new(loc, element, "give prefix or the six port names, not both"));
         }
@@ -1173,8 +1207,7 @@ fn joint(j: &JointSpec, prefix: &str, loc: &Loc, k: usize) -> Result<Joint, Netl
             ))
         }
     };
-    let [error_pos, error_neg, rate_pos, rate_neg, extensor, flexor]: [String; 6] =
-        names.try_into().expect("six names");
+    let [error_pos, error_neg, rate_pos, rate_neg]: [String; 4] = names.try_into().expect("four names");
     Ok(Joint { error_pos, error_neg, rate_pos, rate_neg, extensor, flexor, loc: loc.clone() })
 }
 
@@ -1207,7 +1240,8 @@ fn check_joints(net: &Network) -> Result<(), NetlistError> {
                 return Err(NetlistError::new(&j.loc, element, format!("{key} '{name}' is not an [[input]] port")));
             }
         }
-        for (key, name) in [("extensor", &j.extensor), ("flexor", &j.flexor)] {
+        let motors = j.extensor.iter().map(|n| ("extensor", n)).chain(j.flexor.iter().map(|n| ("flexor", n)));
+        for (key, name) in motors {
             if !has(&net.outputs, name) {
                 return Err(NetlistError::new(&j.loc, element, format!("{key} '{name}' is not an [[output]] port")));
             }

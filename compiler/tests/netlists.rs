@@ -136,3 +136,58 @@ fn the_documented_example_compiles() {
     assert_eq!(c.image.stimuli.len(), 3);
     assert_eq!(c.image.bias_ports[0].name, "drive");
 }
+
+#[test]
+fn a_joint_side_may_list_several_motor_units() {
+    let dir = std::env::temp_dir().join(format!("chipemu-motor-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let unit = r#"
+[network]
+name = "unit"
+[[population]]
+name = "drive"
+threshold = 1.0
+[[population]]
+name = "e"
+threshold = 1.0
+[[population]]
+name = "e_fast"
+threshold = 2.0
+[[population]]
+name = "f"
+threshold = 1.0
+[[connection]]
+from = "drive"
+to = "e"
+weight = 1.5
+[[input]]
+name = "drive"
+population = "drive"
+[[output]]
+name = "e"
+population = "e"
+[[output]]
+name = "e_fast"
+population = "e_fast"
+[[output]]
+name = "f"
+population = "f"
+[[joint]]
+error_pos = "drive"
+error_neg = "drive"
+rate_pos = "drive"
+rate_neg = "drive"
+extensor = ["e", "e_fast"]
+flexor = "f"
+"#;
+    std::fs::write(dir.join("unit.toml"), unit).unwrap();
+    let arm = "[network]\nname = \"arm\"\n[[instance]]\nname = \"a\"\nnetlist = \"unit.toml\"\n\
+               [[instance]]\nname = \"b\"\nnetlist = \"unit.toml\"\n";
+    std::fs::write(dir.join("arm.toml"), arm).unwrap();
+    let c = compile_file(&dir.join("arm.toml")).unwrap();
+    assert_eq!(c.joints.len(), 2);
+    assert_eq!(c.joints[1].extensor, ["b.e", "b.e_fast"]);
+    assert_eq!(c.joints[1].flexor, ["b.f"]);
+    assert_eq!(c.joints[0].error_pos, "a.drive");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -7,7 +7,7 @@ use chip::types::CxAddr;
 use chip::Image;
 
 /// Where one joint's controller lives in an image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct JointPorts {
     /// ePPC⁺ (θ > θ_d), drives F.
     pub eppc_pos: CxAddr,
@@ -17,10 +17,19 @@ pub struct JointPorts {
     pub dppc_pos: CxAddr,
     /// dPPC⁻ (θ decreasing), brakes through E.
     pub dppc_neg: CxAddr,
-    /// Index of E among the image's spike probes.
-    pub e: usize,
-    /// Index of F among the image's spike probes.
-    pub f: usize,
+    /// Indices of the E units among the image's spike probes.
+    pub e: Vec<usize>,
+    /// Indices of the F units among the image's spike probes.
+    pub f: Vec<usize>,
+}
+
+impl JointPorts {
+    /// (E, F) spikes in `counts` (per spike probe): every unit's spike
+    /// moves the joint one step.
+    pub fn motor(&self, counts: &[u32]) -> (u32, u32) {
+        let sum = |units: &[usize]| units.iter().map(|&k| counts.get(k).copied().unwrap_or(0)).sum();
+        (sum(&self.e), sum(&self.f))
+    }
 }
 
 /// The ports of `joint` in `image`.
@@ -45,8 +54,8 @@ pub fn joint_ports(image: &Image, joint: &compiler::netlist::Joint) -> Result<Jo
         eppc_neg: port(&joint.error_neg)?,
         dppc_pos: port(&joint.rate_pos)?,
         dppc_neg: port(&joint.rate_neg)?,
-        e: probe(&joint.extensor)?,
-        f: probe(&joint.flexor)?,
+        e: joint.extensor.iter().map(|n| probe(n)).collect::<Result<_, _>>()?,
+        f: joint.flexor.iter().map(|n| probe(n)).collect::<Result<_, _>>()?,
     })
 }
 
@@ -136,9 +145,10 @@ mod tests {
             eppc_neg: CxAddr::new(0, 0, 1),
             dppc_pos: CxAddr::new(0, 0, 2),
             dppc_neg: CxAddr::new(0, 0, 3),
-            e: 0,
-            f: 1,
+            e: vec![0],
+            f: vec![1, 2],
         };
+        assert_eq!(p.motor(&[3, 1, 2]), (3, 3), "units of one side add");
         let enc = Encoding { error_gain: 1.0, velocity_gain: 0.1, max_bias: 0.5, scale: 1024.0 };
         let [ep, en, dp, dn] = enc.joint(&p, 1.0, 1.2, -2.0);
         assert_eq!((ep.mant, en.mant), (0, 205)); // θ < θ_d: only ePPC⁻, 0.2 · 1024

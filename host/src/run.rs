@@ -373,7 +373,9 @@ pub fn run_schedule<const N: usize>(
             let mut net = crate::snn_cpu::CpuNetwork::new(N, setup.coupling.clone(), cfg.cpu, ablation);
             rec.probes = match snn {
                 Some(c) if c.joints.len() == N => {
-                    c.joints.iter().flat_map(|j| [j.extensor.clone(), j.flexor.clone()]).collect()
+                    // The CPU network has one unit a side: name its spikes
+                    // after the chip network's first.
+                    c.joints.iter().flat_map(|j| [j.extensor[0].clone(), j.flexor[0].clone()]).collect()
                 }
                 _ => (1..=N).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect(),
             };
@@ -414,10 +416,7 @@ pub fn run_schedule<const N: usize>(
                         rec.spikes.push((reply.time_step, k, n));
                     }
                 }
-                Ok(ports
-                    .iter()
-                    .map(|p| (counts.get(p.e).copied().unwrap_or(0), counts.get(p.f).copied().unwrap_or(0)))
-                    .collect())
+                Ok(ports.iter().map(|p| p.motor(counts)).collect())
             })
         }
     };

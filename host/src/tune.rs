@@ -139,9 +139,10 @@ macro_rules! knob {
 
 fn knobs(arm: Arm) -> Vec<Knob> {
     match arm {
+        // The joint baseline's gains stay as shipped: a search that also
+        // moved the baseline could make the spiking controller look better
+        // by making the baseline worse.
         Arm::Jaco => vec![
-            knob!("jaco.pid_joint[0]", 4.0, 60.0, jaco.pid_joint.0),
-            knob!("jaco.pid_joint[1]", 2.0, 30.0, jaco.pid_joint.1),
             knob!("jaco.snn.angle_step_rad", 0.0008, 0.003, jaco.snn.angle_step_rad),
             knob!("jaco.snn.encoding.error_gain", 0.05, 1.0, jaco.snn.encoding.error_gain),
             knob!("jaco.snn.encoding.velocity_gain", 0.02, 5.0, jaco.snn.encoding.velocity_gain),

@@ -178,8 +178,9 @@ class Network:
         """A spike probe the host reads."""
         self._tables.append(("output", {"name": name, "population": population}))
 
-    def joint(self, **ports: str) -> None:
-        """Which ports carry one arm joint (``error_pos`` …, or ``prefix``)."""
+    def joint(self, **ports: str | list[str]) -> None:
+        """Which ports carry one arm joint (``error_pos`` …, or ``prefix``);
+        ``extensor`` and ``flexor`` may list several motor units."""
         self._tables.append(("joint", dict(ports)))
 
     def instance(self, name: str, netlist: str | os.PathLike) -> None:
