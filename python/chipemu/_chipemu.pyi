@@ -21,6 +21,8 @@ class NetlistError(ValueError):
     column: int
     element: str
     rule: str
+    #: From ``Network.compile()``: "file:line" of the call that added the element.
+    origin: str
 
 class ChipError(RuntimeError):
     """The chip refused an image, an address, or a SNIP or channel faulted."""

@@ -12,6 +12,7 @@ import io
 import math
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -75,10 +76,20 @@ class Network:
         self.settings = {"name": name, "description": description, "dt_ms": dt_ms, "chips": chips,
                          "scale": scale, "snips": list(snips) or None}
         self._tables: list[tuple[str, dict]] = []
+        # Where each table was added: the caller's "file:line", so that a
+        # compiler error can point at the Python call, not only the TOML.
+        self._origins: list[str] = []
         self._files: dict[str, bytes] = {}
         self._names: dict[str, int] = {}
 
     # ---- elements ---------------------------------------------------------
+
+    def _add(self, kind: str, entry: dict) -> None:
+        self._tables.append((kind, entry))
+        frame = sys._getframe(1)
+        while frame is not None and frame.f_code.co_filename == __file__:
+            frame = frame.f_back
+        self._origins.append("?" if frame is None else f"{frame.f_code.co_filename}:{frame.f_lineno}")
 
     def _named(self, kind: str, name: str) -> None:
         if not isinstance(name, str) or not _NAME.match(name):
@@ -97,7 +108,7 @@ class Network:
     def population(self, name: str, size: int | None = None, **keys: Any) -> str:
         """Adds ``size`` identical compartments; returns the name."""
         self._named("population", name)
-        self._tables.append(("population", {"name": name, "size": size, **keys}))
+        self._add("population", {"name": name, "size": size, **keys})
         return name
 
     def source(self, name: str, size: int | None = None, *, times: Iterable[int] | None = None,
@@ -107,7 +118,7 @@ class Network:
         self._named("source", name)
         t = None if times is None else [int(x) for x in times]
         s = None if spikes is None else np.asarray(spikes, dtype=np.int64).reshape(-1, 2).tolist()
-        self._tables.append(("source", {"name": name, "size": size, "times": t, "spikes": s}))
+        self._add("source", {"name": name, "size": size, "times": t, "spikes": s})
         return name
 
     def connect(self, source: str, target: str, weights: Any = None, *, pre: Any = None, post: Any = None,
@@ -146,7 +157,7 @@ class Network:
         elif delays is not None:
             raise ValueError(f"connection {source} → {target}: delays go with pre/post arrays")
         entry.update(keys)
-        self._tables.append(("connection", entry))
+        self._add("connection", entry)
 
     def _weights_file(self, index: int, source: str, target: str, w: Any) -> str:
         stem = f"c{index}_{source}_{target}"
@@ -172,30 +183,42 @@ class Network:
 
     def input(self, name: str, population: str) -> None:
         """A bias port the host writes (``name[i]`` for larger populations)."""
-        self._tables.append(("input", {"name": name, "population": population}))
+        self._add("input", {"name": name, "population": population})
 
     def output(self, name: str, population: str) -> None:
         """A spike probe the host reads."""
-        self._tables.append(("output", {"name": name, "population": population}))
+        self._add("output", {"name": name, "population": population})
 
     def joint(self, **ports: str | list[str]) -> None:
         """Which ports carry one arm joint (``error_pos`` …, or ``prefix``);
         ``extensor`` and ``flexor`` may list several motor units."""
-        self._tables.append(("joint", dict(ports)))
+        self._add("joint", dict(ports))
 
     def instance(self, name: str, netlist: str | os.PathLike) -> None:
         """Includes a netlist file with its names prefixed by ``name.``."""
-        self._tables.append(("instance", {"name": name, "netlist": os.fspath(netlist)}))
+        self._add("instance", {"name": name, "netlist": os.fspath(netlist)})
 
     # ---- output -----------------------------------------------------------
 
     def to_toml(self) -> str:
         """The netlist's text."""
+        return self._layout()[0]
+
+    def _layout(self) -> tuple[str, list[tuple[int, int, str, str]]]:
+        """The text, and per table its (first line, last line, kind, origin)."""
         order = ["instance", "population", "source", "connection", "input", "output", "joint"]
         parts = [_table("network", self.settings)]
+        spans = []
+        line = parts[0].count("\n") + 2  # tables are separated by a blank line
         for kind in order:
-            parts += [_table(kind, t) for k, t in self._tables if k == kind]
-        return "\n".join(parts)
+            for (k, t), origin in zip(self._tables, self._origins):
+                if k == kind:
+                    text = _table(kind, t)
+                    n = text.count("\n")
+                    spans.append((line, line + n - 1, kind, origin))
+                    parts.append(text)
+                    line += n + 1
+        return "\n".join(parts), spans
 
     def files(self) -> dict[str, bytes]:
         """The weight files the netlist names, by file name."""
@@ -217,7 +240,18 @@ class Network:
         to ``base``, default the working directory)."""
         from . import _chipemu
 
-        return _chipemu.compile(self.to_toml(), files=self._files, base=None if base is None else os.fspath(base))
+        text, spans = self._layout()
+        try:
+            return _chipemu.compile(text, files=self._files, base=None if base is None else os.fspath(base))
+        except _chipemu.NetlistError as e:
+            # Errors in the generated text name its line: add the builder
+            # call that wrote that table.
+            for first, last, kind, origin in spans:
+                if getattr(e, "file", None) == "<text>" and first <= getattr(e, "line", 0) <= last:
+                    e.origin = origin
+                    e.args = (f"{e.args[0]} (the {kind} added at {origin})",)
+                    break
+            raise
 
     def __repr__(self) -> str:
         counts = {}

@@ -2,6 +2,7 @@
 compiler's errors reach Python with their location."""
 
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -83,12 +84,16 @@ def test_netlist_errors_carry_their_location():
     net = chipemu.Network("bad")
     net.population("a", threshold=1.0)
     net.connect("a", "nobody", weight=0.5)
+    connect_line = sys._getframe().f_lineno - 1
     with pytest.raises(chipemu.NetlistError) as e:
         net.compile()
     err = e.value
     assert err.element == "connection 1 (a → nobody)"
     assert "is not a population" in err.rule
     assert (err.line, err.column) > (0, 0)
+    # The error also names the builder call that wrote the table.
+    assert err.origin == f"{__file__}:{connect_line}"
+    assert str(err).endswith(f"(the connection added at {__file__}:{connect_line})")
     with pytest.raises(chipemu.NetlistError) as e:
         chipemu.compile("/no/such/net.toml")
     assert e.value.file == "/no/such/net.toml"
