@@ -5,7 +5,8 @@ snnTorch, Norse, Sinabs, Rockpool, Lava-DL and nengo export) onto the chip.
 >>> image = chipemu.nir.load("model.nir", dt=1e-3)          # doctest: +SKIP
 
 Mapped nodes: ``Input``, ``Output``, ``Affine``, ``Linear``, ``Scale``,
-``Flatten``, ``Conv1d``/``Conv2d`` (flattened to sparse weights), ``LIF``,
+``Flatten``, ``Conv1d``/``Conv2d`` and ``SumPool2d``/``AvgPool2d``
+(flattened to sparse weights), ``LIF``,
 ``CubaLIF``, ``IF``, ``LI``, ``CubaLI``, ``I`` (integrator) and
 ``Threshold``. Anything else is refused with the node's name and type.
 
@@ -42,7 +43,7 @@ import numpy as np
 from .network import Network
 
 NEURONS = ("LIF", "CubaLIF", "IF", "LI", "CubaLI", "I", "Threshold")
-LINEAR = ("Affine", "Linear", "Scale", "Flatten", "Conv1d", "Conv2d")
+LINEAR = ("Affine", "Linear", "Scale", "Flatten", "Conv1d", "Conv2d", "SumPool2d", "AvgPool2d")
 SPIKING = ("LIF", "CubaLIF", "IF", "Threshold")
 
 
@@ -162,6 +163,38 @@ def _conv_matrix(node, name: str):
     return m, bias
 
 
+def _pool_matrix(node, name: str):
+    """A SumPool2d/AvgPool2d node as a sparse (out, in) matrix over flattened
+    (C, H, W): each output sums its window (AvgPool2d divides by the
+    window's area, padding included, as PyTorch's default does)."""
+    sp = _sparse()
+    k = _kind(node)
+    shape = next(iter((getattr(node, "input_type", None) or {}).values()), None)
+    if shape is None or np.size(shape) != 3:
+        raise NirError(f"node '{name}' ({k}): its (C, H, W) input shape is unknown; call graph.infer_types()")
+    c, h, wd = (int(x) for x in np.ravel(shape))
+    pair = lambda x: tuple(int(v) for v in np.broadcast_to(np.ravel(x), 2))
+    (kh, kw), stride, pad = pair(node.kernel_size), pair(node.stride), pair(node.padding)
+    if min(kh, kw, *stride) < 1 or min(pad) < 0:
+        raise NirError(f"node '{name}' ({k}): kernel and stride must be positive and padding non-negative")
+    oh, ow = (h + 2 * pad[0] - kh) // stride[0] + 1, (wd + 2 * pad[1] - kw) // stride[1] + 1
+    if oh < 1 or ow < 1:
+        raise NirError(f"node '{name}' ({k}): a {kh}×{kw} window does not fit a {h}×{wd} input")
+    weight = 1.0 / (kh * kw) if k == "AvgPool2d" else 1.0
+    oy, ox = np.meshgrid(np.arange(oh), np.arange(ow), indexing="ij")
+    rows, cols = [], []
+    for ch in range(c):
+        for dy in range(kh):
+            for dx in range(kw):
+                iy, ix = oy * stride[0] - pad[0] + dy, ox * stride[1] - pad[1] + dx
+                ok = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < wd)
+                rows.append((ch * oh * ow + oy * ow + ox)[ok])
+                cols.append((ch * h * wd + iy * wd + ix)[ok])
+    r, q = np.concatenate(rows), np.concatenate(cols)
+    m = sp.coo_matrix((np.full(r.size, weight), (r, q)), shape=(c * oh * ow, c * h * wd)).tocsr()
+    return m, np.zeros(c * oh * ow)
+
+
 def _linear(node, name: str, n_in: int):
     """A linear node as (sparse matrix out × in, bias)."""
     sp = _sparse()
@@ -181,6 +214,8 @@ def _linear(node, name: str, n_in: int):
         return sp.identity(n_in, format="csr"), np.zeros(n_in)
     if k in ("Conv1d", "Conv2d"):
         return _conv_matrix(node, name)
+    if k in ("SumPool2d", "AvgPool2d"):
+        return _pool_matrix(node, name)
     raise AssertionError(k)
 
 

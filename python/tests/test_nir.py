@@ -110,6 +110,43 @@ def test_conv2d_is_flattened_to_sparse_weights():
     assert total > 50 and same >= 0.97 and count_err <= 0.05, (same, count_err, total)
 
 
+@pytest.mark.parametrize("kind", ["SumPool2d", "AvgPool2d"])
+def test_pooling_is_flattened_to_synapses(kind):
+    rng = np.random.default_rng(3)
+    pool = getattr(nir, kind)(kernel_size=np.array([2, 2]), stride=np.array([2, 2]), padding=np.array([0, 0]))
+    gain = 20.0 if kind == "SumPool2d" else 80.0
+    g = nir.NIRGraph(
+        nodes={
+            "input": nir.Input(input_type=np.array([2, 6, 6])),
+            "pool": pool,
+            "lif": nir.LIF(tau=np.full((2, 3, 3), 10e-3), r=np.full((2, 3, 3), gain), v_leak=np.zeros((2, 3, 3)),
+                           v_threshold=np.ones((2, 3, 3))),
+            "output": nir.Output(output_type=np.array([2, 3, 3])),
+        },
+        edges=[("input", "pool"), ("pool", "lif"), ("lif", "output")],
+    )
+    g.infer_types()
+    m, _ = cn._pool_matrix(g.nodes["pool"], "pool")
+    img = rng.random((2, 6, 6))
+    direct = img.reshape(2, 3, 2, 3, 2).sum(axis=(2, 4))
+    if kind == "AvgPool2d":
+        direct /= 4
+    np.testing.assert_allclose(m @ img.reshape(-1), direct.reshape(-1))
+    x = (rng.random((150, 72)) < 0.2).astype(int)
+    conv = cn.convert(g, dt=1e-3, input_spikes={"input": x})
+    same, count_err, total = agreement(conv, ["lif"], 155)
+    assert total > 50 and same >= 0.97 and count_err <= 0.05, (same, count_err, total)
+
+
+def test_a_pool_without_its_input_shape_is_refused():
+    pool = nir.SumPool2d(kernel_size=np.array([2, 2]), stride=np.array([2, 2]), padding=np.array([0, 0]))
+    with pytest.raises(cn.NirError, match="'p' \\(SumPool2d\\): its \\(C, H, W\\) input shape is unknown"):
+        cn._pool_matrix(pool, "p")
+    pool.input_type = {"input": np.array([1, 1, 1])}
+    with pytest.raises(cn.NirError, match="does not fit"):
+        cn._pool_matrix(pool, "p")
+
+
 def test_files_written_by_nir_load_and_import(tmp_path):
     g, x = two_layer(seed=4)
     path = tmp_path / "model.nir"
@@ -154,8 +191,8 @@ def test_unmappable_graphs_are_refused_by_name():
     with pytest.raises(cn.NirError, match="'lif2' .*does not spike"):
         cn.convert(g)
     g2, _ = two_layer()
-    g2.nodes["pool"] = nir.SumPool2d(kernel_size=np.array([2, 2]), stride=np.array([2, 2]), padding=np.array([0, 0]))
-    with pytest.raises(cn.NirError, match="'pool' \\(SumPool2d\\) has no chip mapping"):
+    g2.nodes["wait"] = nir.Delay(delay=np.full(10, 2e-3))
+    with pytest.raises(cn.NirError, match="'wait' \\(Delay\\) has no chip mapping"):
         cn.convert(g2)
     with pytest.raises(cn.NirError, match="dt = 0.1 exceeds"):
         cn.convert(two_layer()[0], dt=0.1)
