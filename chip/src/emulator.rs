@@ -320,8 +320,9 @@ impl Chip {
         d.touch.dedup();
     }
 
-    /// Brings every compartment's state to rank 0 (for a final state or a
-    /// full dump); a no-op on an undivided board.
+    /// Brings every compartment's state, and every core's overflow log, to
+    /// rank 0 (for a final state, a full dump or [`Chip::overflow`]); a
+    /// no-op on an undivided board.
     pub fn sync_all(&mut self) {
         if self.dist.is_none() {
             return;
@@ -346,6 +347,7 @@ impl Chip {
                     u32::from(st.fired.binary_search(&(i as u16)).is_ok()),
                 ]);
             }
+            words.extend(overflow_words(&st.overflow));
         }
         let t = std::time::Instant::now();
         let d = self.dist.as_mut().expect("checked");
@@ -370,6 +372,8 @@ impl Chip {
                             st.fired.push(i as u16);
                         }
                     }
+                    let o: Vec<u32> = w.by_ref().take(2).flatten().copied().collect();
+                    st.overflow = overflow_from_words(&o);
                 }
             }
         }
@@ -917,6 +921,9 @@ impl Chip {
     }
 
     /// Wrap and clip events over all cores since loading.
+    ///
+    /// On a board split over ranks, other ranks' cores count as of the
+    /// last [`Chip::sync_all`].
     pub fn overflow(&self) -> OverflowLog {
         let mut total = OverflowLog::default();
         for s in self.cores.states() {
@@ -974,4 +981,22 @@ impl Chip {
     pub fn compartments(&self) -> impl Iterator<Item = CxAddr> + '_ {
         self.board.cores.iter().flat_map(|c| (0..c.n_cx).map(move |i| CxAddr { core: c.addr, cx: i as u16 }))
     }
+}
+
+/// An overflow log as two of [`Chip::sync_all`]'s six-word chunks: each
+/// count's low and high halves, then two zero words.
+fn overflow_words(o: &OverflowLog) -> [u32; 12] {
+    let mut w = [0u32; 12];
+    for (k, v) in [o.q_wraps, o.u_wraps, o.u2_wraps, o.v_clips_high, o.v_clips_low].into_iter().enumerate() {
+        w[2 * k] = v as u32;
+        w[2 * k + 1] = (v >> 32) as u32;
+    }
+    w
+}
+
+/// The log [`overflow_words`] packed (missing words count as zero).
+fn overflow_from_words(w: &[u32]) -> OverflowLog {
+    let at =
+        |k: usize| w.get(2 * k).copied().unwrap_or(0) as u64 | (w.get(2 * k + 1).copied().unwrap_or(0) as u64) << 32;
+    OverflowLog { q_wraps: at(0), u_wraps: at(1), u2_wraps: at(2), v_clips_high: at(3), v_clips_low: at(4) }
 }

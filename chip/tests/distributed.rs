@@ -16,6 +16,7 @@ struct Record {
     reports: Vec<Vec<u32>>,
     timing: Vec<u64>,
     last: Vec<(i32, i32, u32)>,
+    overflow: chip::core::OverflowLog,
 }
 
 /// What the host does: frames through the I/O SNIP (bias writes on every
@@ -24,7 +25,13 @@ fn drive(chip: &mut Chip, probes: &[CxAddr], steps: u32) -> Record {
     chip.touch(probes).unwrap();
     chip.set_timing(Some(&chip::timing::DAVIES_2018));
     let ports: Vec<CxAddr> = chip.bias_ports().iter().map(|s| s.cx).collect();
-    let mut rec = Record { steps: Vec::new(), reports: Vec::new(), timing: Vec::new(), last: Vec::new() };
+    let mut rec = Record {
+        steps: Vec::new(),
+        reports: Vec::new(),
+        timing: Vec::new(),
+        last: Vec::new(),
+        overflow: Default::default(),
+    };
     let (mut errors, mut buffers) = (0, FrameBuffers::default());
     for t in 0..steps {
         if t % 5 == 0 {
@@ -42,6 +49,12 @@ fn drive(chip: &mut Chip, probes: &[CxAddr], steps: u32) -> Record {
             let far = CoreAddr::new(chip.image().chips - 1, 0);
             chip.inject(AxonAddr { core: far, axon: t as u16 % 50 }).unwrap();
         }
+        if t == 2 {
+            // Drives one compartment of the last chip (another rank's, when
+            // split) below vmin, so its core logs clips.
+            let deep = CxAddr::new(chip.image().chips - 1, 1, 1023);
+            chip.set_bias(deep, BiasMant::new(-4095).unwrap(), BiasExp::new(7).unwrap()).unwrap();
+        }
         if t % 5 != 0 {
             chip.step().unwrap();
         }
@@ -52,6 +65,7 @@ fn drive(chip: &mut Chip, probes: &[CxAddr], steps: u32) -> Record {
     chip.sync_all();
     let all: Vec<CxAddr> = chip.compartments().collect();
     rec.last = all.iter().map(|&c| (chip.u(c).unwrap(), chip.v(c).unwrap(), chip.spike_count(c).unwrap())).collect();
+    rec.overflow = chip.overflow();
     rec
 }
 
@@ -86,6 +100,7 @@ fn ranks_do_not_change_results() {
     let want = drive(&mut one, &probes, 40);
     assert!(want.reports.iter().flatten().sum::<u32>() > 0, "the probed roots fire");
     assert!(want.last.iter().any(|s| s.2 > 0));
+    assert!(want.overflow.v_clips_low > 0, "the last chip's voltage clips: {:?}", want.overflow);
     for ranks in [2, 3, 4, 5] {
         assert_eq!(split_run(&image, ranks, &probes, 40), want, "{ranks} ranks");
     }

@@ -367,6 +367,8 @@ fn run_image(a: RunArgs, mut leader: Option<chip::distributed::Leader>) -> Resul
         let (t, _) = chip.exchange_stats();
         eprintln!("chipemu: {} ranks; rank 0 spent {:.3} s in the exchange", chip.ranks(), t.as_secs_f64());
     }
+    // Other ranks' cores report their overflow counts through a sync.
+    chip.sync_all();
     let ov = chip.overflow();
     if ov != Default::default() {
         eprintln!(
