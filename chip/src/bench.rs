@@ -15,8 +15,15 @@ use crate::timing::CostTable;
 pub struct BenchResult {
     /// Workload name.
     pub workload: String,
-    /// Emulated timesteps per second of wall time.
+    /// Emulated timesteps per second of wall time (the median of the
+    /// rounds).
     pub steps_per_s: f64,
+    /// Timed rounds, each at least the asked time.
+    pub repeats: usize,
+    /// The slowest round's steps per second.
+    pub steps_per_s_min: f64,
+    /// The fastest round's steps per second.
+    pub steps_per_s_max: f64,
     /// Compartment updates per second (steps/s × compartments).
     pub compartment_updates_per_s: f64,
     /// Compartments in the network.
@@ -41,9 +48,19 @@ pub struct BenchResult {
     pub chip_bytes_per_synapse: f64,
 }
 
-/// Runs `image` for at least `min_time` after a warm-up and reports the
-/// rate; with `timing`, the cost model runs every step too.
-pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option<&'static CostTable>) -> BenchResult {
+/// Runs `image` for `repeats` rounds of at least `min_time` each, after a
+/// warm-up, and reports the median round's rate with the slowest and
+/// fastest (on a shared machine the spread says how far to trust one
+/// number); with `timing`, the cost model runs every step too. The rates
+/// derived from steps per second use the median; the per-step means
+/// (spiking, synaptic operations) cover all rounds.
+pub fn measure(
+    image: &Image,
+    threads: usize,
+    min_time: Duration,
+    timing: Option<&'static CostTable>,
+    repeats: usize,
+) -> BenchResult {
     let mut chip = Chip::new(image, &SnipRegistry::builtin()).expect("benchmark images are valid");
     chip.set_threads(threads);
     chip.set_timing(timing);
@@ -53,34 +70,44 @@ pub fn measure(image: &Image, threads: usize, min_time: Duration, timing: Option
         step(&mut chip);
     }
     let (mut steps, mut spikes, mut syn_ops) = (0u64, 0u64, 0u64);
-    let start = Instant::now();
-    let mut batch = 1u64;
-    loop {
-        for _ in 0..batch {
-            step(&mut chip);
-            let (s, o) = chip.activity();
-            spikes += s;
-            syn_ops += o;
+    let mut rates = Vec::with_capacity(repeats.max(1));
+    for _ in 0..repeats.max(1) {
+        let (start, mut round, mut batch) = (Instant::now(), 0u64, 1u64);
+        loop {
+            for _ in 0..batch {
+                step(&mut chip);
+                let (s, o) = chip.activity();
+                spikes += s;
+                syn_ops += o;
+            }
+            round += batch;
+            if start.elapsed() >= min_time {
+                break;
+            }
+            batch = (batch * 2).min(1 << 16);
         }
-        steps += batch;
-        if start.elapsed() >= min_time {
-            break;
-        }
-        batch = (batch * 2).min(1 << 16);
+        let t = start.elapsed().as_secs_f64();
+        rates.push(round as f64 / t);
+        steps += round;
     }
-    let secs = start.elapsed().as_secs_f64();
+    rates.sort_by(f64::total_cmp);
+    let rate = rates[rates.len() / 2];
+    let syn_ops_per_step = syn_ops as f64 / steps as f64;
     let mem = chip.memory();
     BenchResult {
         workload: if timing.is_some() { format!("{}+timing", image.name) } else { image.name.clone() },
-        steps_per_s: steps as f64 / secs,
-        compartment_updates_per_s: (steps * n_cx as u64) as f64 / secs,
+        steps_per_s: rate,
+        repeats: rates.len(),
+        steps_per_s_min: rates[0],
+        steps_per_s_max: rates[rates.len() - 1],
+        compartment_updates_per_s: rate * n_cx as f64,
         compartments: n_cx,
         threads,
         steps,
         spike_fraction: spikes as f64 / (steps * n_cx as u64) as f64,
-        syn_ops_per_step: syn_ops as f64 / steps as f64,
-        syn_events_per_s: syn_ops as f64 / secs,
-        ns_per_compartment_step: secs * 1e9 / (steps * n_cx as u64) as f64,
+        syn_ops_per_step,
+        syn_events_per_s: syn_ops_per_step * rate,
+        ns_per_compartment_step: 1e9 / (rate * n_cx as f64),
         bytes_per_compartment: mem.bytes_per_compartment(),
         bytes_per_synapse: mem.bytes_per_synapse(),
         chip_bytes_per_synapse: mem.chip_bytes_per_synapse(),

@@ -118,6 +118,24 @@ fn bench_json_has_the_documented_fields() {
     for field in ["steps_per_s", "compartment_updates_per_s"] {
         assert!(r[field].as_f64().is_some_and(|x| x > 0.0), "{field} in {r}");
     }
+    assert_eq!(r["repeats"], 1);
+}
+
+#[test]
+fn bench_repeats_report_the_median_and_the_spread() {
+    let o = chipemu(&["bench", "--json", "--seconds", "0.05", "--workload", "jaco60", "--repeats", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["repeats"], 5);
+    let f = |k: &str| r[k].as_f64().unwrap();
+    assert!(f("steps_per_s_min") <= f("steps_per_s") && f("steps_per_s") <= f("steps_per_s_max"), "{r}");
+    assert!((f("compartment_updates_per_s") / f("steps_per_s") - 60.0).abs() < 1e-6, "derived from the median");
+    let o = chipemu(&["bench", "--workload", "jaco60", "--seconds", "0.05", "--repeats", "3"]);
+    assert!(stdout(&o).contains("3× "), "the table shows the spread: {}", stdout(&o));
+    for bad in ["0", "101", "x"] {
+        let o = chipemu(&["bench", "--repeats", bad]);
+        assert_eq!(o.status.code(), Some(2), "--repeats {bad}");
+    }
 }
 
 #[test]

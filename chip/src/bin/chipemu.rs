@@ -115,6 +115,10 @@ enum Command {
         /// Also time each workload with the cost model on.
         #[arg(long)]
         timing: bool,
+        /// Time each workload this many times (each for --seconds) and
+        /// report the median with the slowest and fastest round.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
+        repeats: u16,
     },
 }
 
@@ -257,8 +261,8 @@ fn run(cli: Cli, leader: Option<chip::distributed::Leader>) -> Result<()> {
         Command::Bench { json, seconds, workload: Some(Workload::Board(k)), .. } => {
             bench_board(k, seconds, json, leader)
         }
-        Command::Bench { json, seconds, workload, threads, timing } => {
-            bench(json, seconds, workload, threads.map(usize::from), timing)
+        Command::Bench { json, seconds, workload, threads, timing, repeats } => {
+            bench(json, seconds, workload, threads.map(usize::from), timing, usize::from(repeats))
         }
     }
 }
@@ -488,7 +492,14 @@ fn bench_board(chips: u16, seconds: f64, json: bool, mut leader: Option<chip::di
     Ok(())
 }
 
-fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize>, timing: bool) -> Result<()> {
+fn bench(
+    json: bool,
+    seconds: f64,
+    only: Option<Workload>,
+    threads: Option<usize>,
+    timing: bool,
+    repeats: usize,
+) -> Result<()> {
     if !(seconds > 0.0 && seconds <= 3600.0) {
         bail!("--seconds must be a number of seconds in (0, 3600], not {seconds}");
     }
@@ -498,13 +509,13 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
     let costs = [None].into_iter().chain(timing.then_some(Some(&timing::DAVIES_2018)));
     for cost in costs {
         if only.is_none_or(|w| w == Workload::Jaco60) {
-            results.push(measure(&networks::jaco60(), 1, time, cost));
+            results.push(measure(&networks::jaco60(), 1, time, cost, repeats));
         }
         if only.is_none_or(|w| w == Workload::Chip128) {
-            results.push(measure(&networks::chip128(), all_threads, time, cost));
+            results.push(measure(&networks::chip128(), all_threads, time, cost, repeats));
         }
         if let Some(Workload::Random(n)) = only {
-            results.push(measure(&networks::random(n, RANDOM_SEED), all_threads, time, cost));
+            results.push(measure(&networks::random(n, RANDOM_SEED), all_threads, time, cost, repeats));
         }
     }
     let mut out = io::stdout().lock();
@@ -528,10 +539,17 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
             "B/cx",
             "B/syn (chip)"
         )?;
+        let range = |r: &BenchResult| {
+            if r.repeats > 1 {
+                format!("   {}× {:.0}–{:.0}", r.repeats, r.steps_per_s_min, r.steps_per_s_max)
+            } else {
+                String::new()
+            }
+        };
         for r in &results {
             writeln!(
                 out,
-                "{:<17} {:>12} {:>8} {:>12.0} {:>16.0} {:>16.0} {:>10.2} {:>7.2}% {:>10.0} {:>7.0} {:>7.2} ({:.2})",
+                "{:<17} {:>12} {:>8} {:>12.0} {:>16.0} {:>16.0} {:>10.2} {:>7.2}% {:>10.0} {:>7.0} {:>7.2} ({:.2}){}",
                 r.workload,
                 r.compartments,
                 r.threads,
@@ -543,7 +561,8 @@ fn bench(json: bool, seconds: f64, only: Option<Workload>, threads: Option<usize
                 r.syn_ops_per_step,
                 r.bytes_per_compartment,
                 r.bytes_per_synapse,
-                r.chip_bytes_per_synapse
+                r.chip_bytes_per_synapse,
+                range(r)
             )?;
         }
     }
