@@ -129,11 +129,25 @@ macro_rules! knob {
     ($name:literal, $lo:expr, $hi:expr, $($path:tt).+) => {
         Knob { name: $name, lo: $lo, hi: $hi, get: |c| c.ctl.$($path).+, set: |c, v| c.ctl.$($path).+ = v }
     };
-    (chip $k:literal, $lo:expr, $hi:expr) => {
-        Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.chip[$k], set: |c, v| c.chip[$k] = v }
+    ($field:ident [$k:literal], $lo:expr, $hi:expr) => {
+        Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.$field[$k], set: |c, v| c.$field[$k] = v }
     };
-    (reacher_chip $k:literal, $lo:expr, $hi:expr) => {
-        Knob { name: NETLIST[$k].0, lo: $lo, hi: $hi, get: |c| c.reacher_chip[$k], set: |c, v| c.reacher_chip[$k] = v }
+}
+
+/// The [`NETLIST`] knobs of one joint network (`chip` or `reacher_chip`);
+/// `brake_hi` bounds the dPPC → motor weight (Reacher's torque-driven
+/// joints brake harder).
+macro_rules! netlist_knobs {
+    ($field:ident, $brake_hi:expr) => {
+        [
+            knob!($field[0], 20.0, 2000.0),
+            knob!($field[1], 20.0, 2000.0),
+            knob!($field[2], 5.0, 200.0),
+            knob!($field[3], 0.01, 2.0),
+            knob!($field[4], 0.1, 4.0),
+            knob!($field[5], 0.05, $brake_hi),
+            knob!($field[6], 0.05, 4.0),
+        ]
     };
 }
 
@@ -142,7 +156,7 @@ fn knobs(arm: Arm) -> Vec<Knob> {
         // The joint baseline's gains stay as shipped: a search that also
         // moved the baseline could make the spiking controller look better
         // by making the baseline worse.
-        Arm::Jaco => vec![
+        Arm::Jaco => [
             knob!("jaco.snn.angle_step_rad", 0.0008, 0.003, jaco.snn.angle_step_rad),
             knob!("jaco.snn.encoding.error_gain", 0.05, 1.0, jaco.snn.encoding.error_gain),
             knob!("jaco.snn.encoding.velocity_gain", 0.02, 5.0, jaco.snn.encoding.velocity_gain),
@@ -150,15 +164,11 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.velocity_gain", 0.02, 2.0, jaco.snn.cpu.velocity_gain),
             knob!("jaco.snn.cpu.w_motor", 1.0, 20.0, jaco.snn.cpu.w_motor),
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
-            knob!(chip 0, 20.0, 2000.0),
-            knob!(chip 1, 20.0, 2000.0),
-            knob!(chip 2, 5.0, 200.0),
-            knob!(chip 3, 0.01, 2.0),
-            knob!(chip 4, 0.1, 4.0),
-            knob!(chip 5, 0.05, 4.0),
-            knob!(chip 6, 0.05, 4.0),
-        ],
-        Arm::Reacher => vec![
+        ]
+        .into_iter()
+        .chain(netlist_knobs!(chip, 4.0))
+        .collect(),
+        Arm::Reacher => [
             knob!("reacher.snn.angle_step_rad", 0.001, 0.02, reacher.snn.angle_step_rad),
             knob!("reacher.snn.cpu.error_gain", 0.1, 5.0, reacher.snn.cpu.error_gain),
             knob!("reacher.snn.cpu.velocity_gain", 0.05, 10.0, reacher.snn.cpu.velocity_gain),
@@ -168,14 +178,10 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.cpu.u_psi", 0.005, 0.1, reacher.snn.cpu.u_psi),
             knob!("reacher.snn.encoding.error_gain", 0.05, 1.0, reacher.snn.encoding.error_gain),
             knob!("reacher.snn.encoding.velocity_gain", 0.05, 5.0, reacher.snn.encoding.velocity_gain),
-            knob!(reacher_chip 0, 20.0, 2000.0),
-            knob!(reacher_chip 1, 20.0, 2000.0),
-            knob!(reacher_chip 2, 5.0, 200.0),
-            knob!(reacher_chip 3, 0.01, 2.0),
-            knob!(reacher_chip 4, 0.1, 4.0),
-            knob!(reacher_chip 5, 0.05, 6.0),
-            knob!(reacher_chip 6, 0.05, 4.0),
-        ],
+        ]
+        .into_iter()
+        .chain(netlist_knobs!(reacher_chip, 6.0))
+        .collect(),
     }
 }
 
