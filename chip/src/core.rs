@@ -570,12 +570,6 @@ impl CoreState {
         self.inbox.push(axon);
     }
 
-    /// Takes the spikes queued for the next step (a distributed board sends
-    /// them to the rank that steps this core).
-    pub(crate) fn take_inbox(&mut self) -> Vec<u16> {
-        std::mem::take(&mut self.inbox)
-    }
-
     /// Runs the update half of step `t`'s spiking phase on this core: the
     /// host's spikes arrive, every compartment updates, and `fired` lists
     /// the compartments that spiked. Their spikes are the caller's to send

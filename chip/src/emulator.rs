@@ -641,14 +641,6 @@ impl Chip {
             let mut words = Vec::with_capacity(1 + d.ops.len());
             words.push(cmd::STEP);
             words.append(&mut d.ops);
-            // Spikes the host injected into other ranks' cores travel as ops.
-            for c in 0..self.board.cores.len() {
-                if !d.owns(c) {
-                    for axon in self.cores.state_mut(c).take_inbox() {
-                        words.extend([op::INJECT, c as u32, axon as u32, 0]);
-                    }
-                }
-            }
             d.broadcast(&mut words);
         }
         self.step_parts()
@@ -887,7 +879,12 @@ impl Chip {
     pub fn inject(&mut self, axon: AxonAddr) -> Result<(), AddrError> {
         match self.core_table.core(axon.core) {
             Some(c) if (axon.axon as usize) < self.board.cores[c].n_input_axons() => {
-                self.cores.state_mut(c).push_inbox(axon.axon);
+                match self.dist.as_mut() {
+                    // A spike into another rank's core travels with the
+                    // next step command, as an op its owner applies.
+                    Some(d) if !d.owns(c) => d.ops.extend([op::INJECT, c as u32, axon.axon as u32, 0]),
+                    _ => self.cores.state_mut(c).push_inbox(axon.axon),
+                }
                 Ok(())
             }
             _ => Err(AddrError::Axon(axon)),
