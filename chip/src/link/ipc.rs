@@ -280,6 +280,7 @@ pub fn ping(board: &str, frame: &BiasFrame, n: usize) -> Result<Vec<f64>, LinkEr
     let out = write_service.publisher_builder().create().map_err(iox("the write publisher"))?;
     let inp = read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?;
     let mut times = Vec::with_capacity(n);
+    let wait = frame_timeout(frame.steps);
     for i in 0..n {
         let mut f = *frame;
         f.seq = i as u32;
@@ -291,8 +292,8 @@ pub fn ping(board: &str, frame: &BiasFrame, n: usize) -> Result<Vec<f64>, LinkEr
                     break;
                 }
             }
-            if t.elapsed() > frame_timeout(f.steps) {
-                return Err(gone(board, frame_timeout(f.steps)));
+            if t.elapsed() > wait {
+                return Err(gone(board, wait));
             }
             std::hint::spin_loop();
         }
@@ -449,7 +450,7 @@ impl IpcLink {
 impl Link for IpcLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
         self.frames_out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
-        let start = Instant::now();
+        let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
         loop {
             while let Some(sample) = self.frames_in.receive().map_err(iox("receiving a spike frame"))? {
                 let reply = *sample;
@@ -473,8 +474,8 @@ impl Link for IpcLink {
                 self.clock = Some(reply.time_step);
                 return Ok(reply);
             }
-            if start.elapsed() > frame_timeout(frame.steps) {
-                return Err(gone(&self.board, frame_timeout(frame.steps)));
+            if start.elapsed() > wait {
+                return Err(gone(&self.board, wait));
             }
             std::hint::spin_loop();
         }
@@ -500,13 +501,13 @@ fn gone(board: &str, waited: Duration) -> LinkError {
 /// Sends `req` on `control` and waits for the response (see [`control_timeout`]).
 fn ask(control: &ControlPort, req: &ControlRequest, board: &str) -> Result<ControlResponse, LinkError> {
     let pending = control.send_copy(*req).map_err(iox("sending a control request"))?;
-    let start = Instant::now();
+    let (start, wait) = (Instant::now(), control_timeout(req.op));
     loop {
         if let Some(r) = pending.receive().map_err(iox("receiving a control response"))? {
             return Ok(*r.payload());
         }
-        if start.elapsed() > control_timeout(req.op) {
-            return Err(gone(board, control_timeout(req.op)));
+        if start.elapsed() > wait {
+            return Err(gone(board, wait));
         }
         std::thread::yield_now();
     }
