@@ -357,8 +357,10 @@ fn run_image(a: RunArgs, mut leader: Option<chip::distributed::Leader>) -> Resul
     if let Some(w) = writer {
         w.finish()?;
     }
+    // Other ranks' cores report their state and overflow counts through
+    // one sync (a no-op on an undivided board).
+    chip.sync_all();
     if let Some(path) = &a.final_state {
-        chip.sync_all();
         let mut f = BufWriter::new(File::create(path).with_context(|| format!("cannot create {}", path.display()))?);
         writeln!(f, "chip,core,cx,u,v,spike_count")?;
         for cx in chip.compartments().collect::<Vec<_>>() {
@@ -371,8 +373,6 @@ fn run_image(a: RunArgs, mut leader: Option<chip::distributed::Leader>) -> Resul
         let (t, _) = chip.exchange_stats();
         eprintln!("chipemu: {} ranks; rank 0 spent {:.3} s in the exchange", chip.ranks(), t.as_secs_f64());
     }
-    // Other ranks' cores report their overflow counts through a sync.
-    chip.sync_all();
     let ov = chip.overflow();
     if ov != Default::default() {
         eprintln!(
