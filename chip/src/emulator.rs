@@ -373,7 +373,7 @@ impl Chip {
                         }
                     }
                     let o: Vec<u32> = w.by_ref().take(2).flatten().copied().collect();
-                    st.overflow = overflow_from_words(&o);
+                    st.overflow = overflow_from_words(o.try_into().expect("every rank sends its cores' logs"));
                 }
             }
         }
@@ -991,9 +991,8 @@ fn overflow_words(o: &OverflowLog) -> [u32; 12] {
     w
 }
 
-/// The log [`overflow_words`] packed (missing words count as zero).
-fn overflow_from_words(w: &[u32]) -> OverflowLog {
-    let at =
-        |k: usize| w.get(2 * k).copied().unwrap_or(0) as u64 | (w.get(2 * k + 1).copied().unwrap_or(0) as u64) << 32;
+/// The log [`overflow_words`] packed.
+fn overflow_from_words(w: [u32; 12]) -> OverflowLog {
+    let at = |k: usize| w[2 * k] as u64 | (w[2 * k + 1] as u64) << 32;
     OverflowLog { q_wraps: at(0), u_wraps: at(1), u2_wraps: at(2), v_clips_high: at(3), v_clips_low: at(4) }
 }
