@@ -70,8 +70,9 @@ pub fn measure(
         step(&mut chip);
     }
     let (mut steps, mut spikes, mut syn_ops) = (0u64, 0u64, 0u64);
-    let mut rates = Vec::with_capacity(repeats.max(1));
-    for _ in 0..repeats.max(1) {
+    let repeats = repeats.max(1);
+    let mut rates = Vec::with_capacity(repeats);
+    for _ in 0..repeats {
         let (start, mut round, mut batch) = (Instant::now(), 0u64, 1u64);
         loop {
             for _ in 0..batch {

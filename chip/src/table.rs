@@ -4,7 +4,7 @@
 //! every spike of a large network lands on a page the TLB does not hold,
 //! and in a virtual machine each such miss walks two page tables. On
 //! random:100000, backing the route table with transparent huge pages
-//! saves about a quarter of the time of a step. Tables below 2 MiB, and
+//! saves about a fifth of the time of a step. Tables below 2 MiB, and
 //! other systems, use an ordinary heap allocation. The contents are the
 //! same either way; only where they live changes.
 
@@ -27,13 +27,18 @@ enum Store<T> {
 impl<T: Copy> Table<T> {
     /// A table holding a copy of `data`.
     pub fn new(data: &[T]) -> Self {
+        Table::mapped(data).unwrap_or_else(|| Table { store: Store::Heap(data.into()) })
+    }
+
+    /// `data` copied into a mapping of its own, if it is large enough and
+    /// the system gives one.
+    fn mapped(data: &[T]) -> Option<Self> {
         #[cfg(target_os = "linux")]
         if std::mem::size_of_val(data) >= HUGE_PAGE {
-            if let Some(m) = mapped::Mapping::new(data) {
-                return Table { store: Store::Mapped(m) };
-            }
+            return mapped::Mapping::new(data).map(|m| Table { store: Store::Mapped(m) });
         }
-        Table { store: Store::Heap(data.into()) }
+        let _ = data;
+        None
     }
 
     /// Bytes the contents take.
@@ -56,8 +61,9 @@ impl<T: Copy> Deref for Table<T> {
 }
 
 impl<T: Copy> From<Vec<T>> for Table<T> {
+    /// Keeps a small vector's allocation; copies a large one into its mapping.
     fn from(v: Vec<T>) -> Self {
-        Table::new(&v)
+        Table::mapped(&v).unwrap_or_else(|| Table { store: Store::Heap(v.into_boxed_slice()) })
     }
 }
 
@@ -158,6 +164,7 @@ mod tests {
             let t = Table::new(&v);
             assert_eq!(&t[..], &v[..]);
             assert_eq!(&t.clone()[..], &v[..]);
+            assert_eq!(&Table::from(v.clone())[..], &v[..]);
             assert_eq!(t.bytes(), 4 * n);
         }
     }
