@@ -75,21 +75,20 @@ class Network:
         self.name = name
         self.settings = {"name": name, "description": description, "dt_ms": dt_ms, "chips": chips,
                          "scale": scale, "snips": list(snips) or None}
-        self._tables: list[tuple[str, dict]] = []
-        # Where each table was added: the caller's "file:line", so that a
-        # compiler error can point at the Python call, not only the TOML.
-        self._origins: list[str] = []
+        # (kind, keys, origin) per table; the origin is the caller's
+        # "file:line", so that a compiler error can point at the Python
+        # call, not only the TOML.
+        self._tables: list[tuple[str, dict, str]] = []
         self._files: dict[str, bytes] = {}
         self._names: dict[str, int] = {}
 
     # ---- elements ---------------------------------------------------------
 
     def _add(self, kind: str, entry: dict) -> None:
-        self._tables.append((kind, entry))
         frame = sys._getframe(1)
         while frame is not None and frame.f_code.co_filename == __file__:
             frame = frame.f_back
-        self._origins.append("?" if frame is None else f"{frame.f_code.co_filename}:{frame.f_lineno}")
+        self._tables.append((kind, entry, "?" if frame is None else f"{frame.f_code.co_filename}:{frame.f_lineno}"))
 
     def _named(self, kind: str, name: str) -> None:
         if not isinstance(name, str) or not _NAME.match(name):
@@ -100,7 +99,7 @@ class Network:
 
     def size(self, name: str) -> int:
         """The size of population or source ``name``."""
-        for kind, t in self._tables:
+        for kind, t, _ in self._tables:
             if kind in ("population", "source") and t["name"] == name:
                 return int(t.get("size") or 1)
         raise KeyError(f"'{name}' is not a population or source of network '{self.name}'")
@@ -136,7 +135,7 @@ class Network:
         integer mantissas at that exponent); ``delay`` is the default delay.
         """
         entry = {"from": source, "to": target}
-        index = sum(1 for k, _ in self._tables if k == "connection")
+        index = sum(1 for k, _, _ in self._tables if k == "connection")
         if weights is not None and pre is not None:
             raise ValueError(f"connection {source} → {target}: give weights or pre/post arrays, not both")
         if weights is not None:
@@ -211,7 +210,7 @@ class Network:
         spans = []
         line = parts[0].count("\n") + 2  # tables are separated by a blank line
         for kind in order:
-            for (k, t), origin in zip(self._tables, self._origins):
+            for k, t, origin in self._tables:
                 if k == kind:
                     text = _table(kind, t)
                     n = text.count("\n")
@@ -255,6 +254,6 @@ class Network:
 
     def __repr__(self) -> str:
         counts = {}
-        for k, _ in self._tables:
+        for k, _, _ in self._tables:
             counts[k] = counts.get(k, 0) + 1
         return f"<chipemu.Network '{self.name}': " + ", ".join(f"{v} {k}(s)" for k, v in counts.items()) + ">"

@@ -475,7 +475,7 @@ def _source_spikes(conv: Conversion, steps: int) -> dict[str, np.ndarray]:
     """Per Input node, the spike counts stamped at each step (row t: step t)."""
     out = {}
     for k, src in conv.sources.items():
-        table = next(t for kind, t in conv.network._tables if kind == "source" and t["name"] == src)
+        table = next(t for kind, t, _ in conv.network._tables if kind == "source" and t["name"] == src)
         n = int(table.get("size") or 1)
         a = np.zeros((steps + 1, n))
         for step, i in table.get("spikes") or []:
