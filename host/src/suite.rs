@@ -215,6 +215,20 @@ pub fn gaussian_filter(x: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// The low-pass of a path that starts from rest: `x` with `lead` samples of
+/// its first position before it, filtered, so that the filter's spread of
+/// the start reaches back into the rest before t = 0. Returns the filtered
+/// path with its lead and the lead's length: a path filtered without it
+/// begins already moving, and measuring it "from rest" puts a false jerk
+/// spike at t = 0 on every controller that starts at once.
+pub fn low_pass_from_rest(x: &[[f64; 3]], sigma: f64) -> (Vec<[f64; 3]>, usize) {
+    let lead = if sigma > 0.0 { (4.0 * sigma).ceil() as usize } else { 0 };
+    let padded: Vec<[f64; 3]> =
+        x.first().map(|&p| vec![p; lead]).unwrap_or_default().into_iter().chain(x.iter().copied()).collect();
+    let lead = if x.is_empty() { 0 } else { lead };
+    (gaussian_filter(&padded, sigma), lead)
+}
+
 /// R² of `speed` (sampled every `dt` from the movement's start) against the
 /// minimum-jerk speed profile covering `dist` in `duration`.
 pub fn min_jerk_r2(speed: &[f64], dt: f64, dist: f64, duration: f64) -> f64 {
@@ -282,13 +296,15 @@ pub fn row<const N: usize>(
     let ee_settle = step_response(&rec.t, &d, dist, 0.0, 0.02).settling_time_s;
     let movement_time_s = ee_settle.filter(|&s| s > 0.0 && s <= MOVE_S).unwrap_or(MOVE_S);
     let moving = ((movement_time_s / dt).round() as usize).clamp(2, rec.ee.len().max(2));
-    let filtered = gaussian_filter(&rec.ee, JERK_FILTER_SIGMA_S / dt);
+    let (with_lead, lead) = low_pass_from_rest(&rec.ee, JERK_FILTER_SIGMA_S / dt);
+    let filtered = &with_lead[lead..];
     let speed: Vec<f64> = filtered.windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
     let (k_peak, peak_speed) = speed[..(moving - 1).min(speed.len())]
         .iter()
         .enumerate()
         .fold((0, 0.0), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
-    let smooth = smoothness(&filtered[..moving.min(filtered.len())], dt);
+    // Jerk, LDLJ and SPARC over the movement and the filter's lead-in.
+    let smooth = smoothness(&with_lead[..lead + moving.min(filtered.len())], dt);
     let raw = smoothness(&rec.ee[..moving.min(rec.ee.len())], dt);
     let rest_speed: Vec<f64> = rec.ee[hold.clone()].windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
     let rest_spikes_per_s = spiking.then(|| {
@@ -545,8 +561,8 @@ fn speed_figure(path: &Path, runs: &[Example]) -> Result<(), HostError> {
         .iter()
         .map(|(title, rec)| {
             let dt = if rec.t.len() > 1 { rec.t[1] - rec.t[0] } else { 1e-3 };
-            let f = gaussian_filter(&rec.ee, JERK_FILTER_SIGMA_S / dt);
-            let points = f.windows(2).zip(&rec.t).map(|(w, &t)| (t, distance(&w[1], &w[0]) / dt)).collect();
+            let (f, lead) = low_pass_from_rest(&rec.ee, JERK_FILTER_SIGMA_S / dt);
+            let points = f[lead..].windows(2).zip(&rec.t).map(|(w, &t)| (t, distance(&w[1], &w[0]) / dt)).collect();
             crate::plots::Panel {
                 title: title.clone(),
                 x: "t (s)".into(),
@@ -599,6 +615,25 @@ mod tests {
         let step: Vec<[f64; 3]> = (0..100).map(|k| [if k < 50 { 0.0 } else { 1.0 }, 0.0, 0.0]).collect();
         let g = gaussian_filter(&step, 3.0);
         assert!(g[49][0] > 0.0 && g[49][0] < 0.5 && g[50][0] > 0.5 && g[50][0] < 1.0);
+    }
+
+    #[test]
+    fn the_filter_lowers_the_jerk_of_a_path_that_starts_at_once() {
+        // Constant acceleration from rest at t = 0: sampled, the step into
+        // it takes two samples of a/(2 dt) of raw jerk; after the filter the
+        // jerk is the Gaussian's peak, a/(σ√(2π)).
+        let (dt, a, sigma) = (1e-3, 2.0, 10.0);
+        let x: Vec<[f64; 3]> = (0..500).map(|k| [0.5 * a * (k as f64 * dt).powi(2), 0.0, 0.0]).collect();
+        let raw = crate::metrics::smoothness(&x, dt).peak_jerk;
+        assert!((raw - a / (2.0 * dt)).abs() < 1e-6 * raw, "{raw}");
+        let (f, lead) = low_pass_from_rest(&x, sigma);
+        assert_eq!(lead, 40);
+        let filtered = crate::metrics::smoothness(&f[..lead + 300], dt).peak_jerk;
+        let expected = a / (sigma * dt * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((filtered - expected).abs() < 0.02 * expected, "{filtered} vs {expected}");
+        // Without the lead the filtered path starts already moving.
+        let no_lead = crate::metrics::smoothness(&gaussian_filter(&x, sigma)[..300], dt).peak_jerk;
+        assert!(no_lead > 2.0 * expected, "{no_lead}");
     }
 
     #[test]

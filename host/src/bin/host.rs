@@ -171,6 +171,10 @@ enum Experiment {
         /// A controllers file in place of the shipped host/controllers.toml.
         #[arg(long = "controllers")]
         controllers_file: Option<PathBuf>,
+        /// With snn-chip: this controller netlist instead of the arm's
+        /// shipped one (one [[joint]] per arm joint).
+        #[arg(long, value_name = "FILE")]
+        netlist: Option<PathBuf>,
         /// Output directory.
         #[arg(long, default_value = "out/suite")]
         out: PathBuf,
@@ -470,6 +474,7 @@ fn experiment(which: Experiment) -> Result<()> {
             steps_per_joint,
             reaches,
             controllers_file,
+            netlist,
             out,
             json,
         } => {
@@ -481,8 +486,16 @@ fn experiment(which: Experiment) -> Result<()> {
             } else {
                 chosen.into_iter().map(|c| c.kind(Default::default())).collect()
             };
-            let bench = host::experiment::Bench::new(controllers(controllers_file)?)?;
             let arm = arm.arm();
+            let (mut jaco, mut reacher) = host::experiment::shipped_networks()?;
+            if let Some(path) = &netlist {
+                let net = compiler::netlist::load(path)?;
+                match arm {
+                    host::experiment::Arm::Jaco => jaco = net,
+                    host::experiment::Arm::Reacher => reacher = net,
+                }
+            }
+            let bench = host::experiment::Bench::from_networks(controllers(controllers_file)?, &jaco, &reacher)?;
             let split = match split {
                 SplitName::Tune => host::suite::Split::Tune,
                 SplitName::HeldOut => host::suite::Split::HeldOut,
