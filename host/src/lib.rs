@@ -3,6 +3,7 @@
 //! joint motion, the controllers, the run loop and its metrics.
 #![deny(missing_docs)]
 
+pub mod acceptance;
 pub mod bench;
 pub mod config;
 pub mod encode;

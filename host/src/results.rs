@@ -6,26 +6,11 @@ use std::path::Path;
 
 use serde::Serialize;
 
+pub use crate::acceptance::Check;
 use crate::experiment::{self as ex, Bench, SmoothRow, StepRow};
 use crate::plots::{Line, Panel};
 use crate::run::{HostError, Trajectory};
 use crate::suite;
-
-/// One acceptance criterion of the results.
-#[derive(Debug, Clone, Serialize)]
-pub struct Check {
-    /// What is checked.
-    pub name: String,
-    /// What we measured.
-    pub value: String,
-    /// The bound.
-    pub bound: String,
-    /// Whether it holds.
-    pub pass: bool,
-    /// Whether the check measures a movement the tuning search was fitted
-    /// to (so it restates a tuned number rather than testing on new data).
-    pub restates_tuning: bool,
-}
 
 /// Everything results.json holds.
 #[derive(Debug, Clone, Serialize)]
@@ -63,6 +48,8 @@ pub struct HeldOut {
     pub movements: usize,
     /// Per controller: metric → median / 90th percentile / worst.
     pub summary: Vec<(String, Vec<(String, crate::suite::Spread)>)>,
+    /// Per spiking controller: the suite's acceptance criteria.
+    pub acceptance: Vec<(String, Vec<Check>)>,
 }
 
 /// Experiment 6's counts.
@@ -113,7 +100,7 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
             &mut |_| {},
         )?;
         let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
-        held_out.push(HeldOut { arm: name.into(), movements, summary: s.summary });
+        held_out.push(HeldOut { arm: name.into(), movements, summary: s.summary, acceptance: s.acceptance });
     }
     let r = bench.jaco_resources();
     let reduction = |k: usize| 100.0 * (1.0 - smoothness[k].peak_jerk / smoothness[0].peak_jerk);
@@ -458,7 +445,10 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          0.05–1.5 rad on every joint and IK reaches, each followed by a 5 s hold, \
          under every controller on the same window (docs/suite.md defines the \
          metrics). Each cell is median / worst over the split; the parameters \
-         were never tuned on these movements.\n"
+         were never tuned on these movements. The second table holds the \
+         spiking controllers to our acceptance bounds for movements they never \
+         saw; a FAIL there is a gap we have not closed yet, not a failed run \
+         (the command fails only on the checks at the top of the page).\n"
     );
     let g = |v: f64| if v.is_finite() { format!("{v:.3}") } else { "never".into() };
     for arm in arms {
@@ -479,7 +469,30 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
                 .collect();
             let _ = writeln!(w, "| {controller} | {} |", cells.join(" | "));
         }
+        acceptance_table(w, &arm.acceptance);
         let _ = writeln!(w, "\n![speed profiles]({figs}/suite_{}/speed_profiles.png)\n", arm.arm);
+    }
+}
+
+/// The suite's acceptance criteria, one column per spiking controller.
+fn acceptance_table(w: &mut String, acceptance: &[(String, Vec<Check>)]) {
+    let Some((_, first)) = acceptance.first() else { return };
+    let names: Vec<&str> = acceptance.iter().map(|(c, _)| c.as_str()).collect();
+    let _ = writeln!(
+        w,
+        "\n| criterion (held out) | bound | {} |\n|---|---|{}",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    );
+    for (k, c) in first.iter().enumerate() {
+        let cells: Vec<String> = acceptance
+            .iter()
+            .map(|(_, checks)| match checks.get(k) {
+                Some(x) => format!("{} {}", if x.pass { "pass" } else { "**FAIL**" }, x.value),
+                None => "—".into(),
+            })
+            .collect();
+        let _ = writeln!(w, "| {} | {} | {} |", c.name, c.bound, cells.join(" | "));
     }
 }
 

@@ -12,6 +12,7 @@ use std::path::Path;
 use chip::networks::SplitMix;
 use serde::Serialize;
 
+use crate::acceptance::Check;
 pub use crate::experiment::Arm;
 use crate::experiment::Bench;
 use crate::metrics::{distance, smoothness, step_response};
@@ -139,7 +140,7 @@ pub fn reacher_movements(split: Split, size: Size) -> Result<Vec<Movement<2>>, H
 }
 
 /// What one controller did on one movement.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Row {
     /// The movement.
     pub movement: String,
@@ -161,6 +162,8 @@ pub struct Row {
     pub final_error_rad: f64,
     /// Final end-effector distance to the goal, m.
     pub final_distance_m: f64,
+    /// End-effector distance to the goal when the movement window ends, m.
+    pub window_distance_m: f64,
     /// Peak-to-peak motion of the joint that moves most during the hold, rad.
     pub rest_joint_pp_rad: f64,
     /// Peak-to-peak end-effector motion during the hold (largest axis), m.
@@ -323,6 +326,7 @@ pub fn row<const N: usize>(
         settling_20pct_s: jp.settling_time_s,
         final_error_rad,
         final_distance_m: d.last().copied().unwrap_or(f64::NAN),
+        window_distance_m: d.get(hold_from.min(d.len().saturating_sub(1))).copied().unwrap_or(f64::NAN),
         rest_joint_pp_rad: (0..N).map(|j| pp(rec.q[hold.clone()].iter().map(|q| q[j]))).fold(0.0, f64::max),
         rest_ee_pp_m: (0..3).map(|a| pp(rec.ee[hold.clone()].iter().map(|p| p[a]))).fold(0.0, f64::max),
         rest_peak_speed: rest_speed.iter().copied().fold(0.0, f64::max),
@@ -387,6 +391,8 @@ pub struct SuiteResult {
     pub rows: Vec<Row>,
     /// Per controller: metric name → spread over the movements.
     pub summary: Vec<(String, Vec<(String, Spread)>)>,
+    /// Per spiking controller: the acceptance criteria, measured.
+    pub acceptance: Vec<(String, Vec<Check>)>,
 }
 
 /// The metrics summarised, with whether higher is better.
@@ -510,6 +516,10 @@ pub fn run(
         }
     };
     let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
+    let angle_step_rad = match arm {
+        Arm::Jaco => bench.ctl.jaco.snn.angle_step_rad,
+        Arm::Reacher => bench.ctl.reacher.snn.angle_step_rad,
+    };
     let result = SuiteResult {
         arm: name.into(),
         split,
@@ -517,6 +527,7 @@ pub fn run(
         window_s: (MOVE_S, HOLD_S),
         jerk_filter_sigma_s: JERK_FILTER_SIGMA_S,
         summary: summarise(&rows, &names),
+        acceptance: crate::acceptance::held_out(&rows, angle_step_rad),
         rows,
     };
     std::fs::create_dir_all(out).map_err(crate::run::io_err(out))?;
@@ -550,6 +561,13 @@ pub fn print_summary(out: &mut dyn std::io::Write, r: &SuiteResult) -> std::io::
                 _ => "never".into(),
             };
             writeln!(out, "  {:<26} {:>12} {:>12} {:>12}", name, f(s.median), f(s.p90), f(s.worst))?;
+        }
+    }
+    for (controller, checks) in &r.acceptance {
+        writeln!(out, "\n{controller}: acceptance")?;
+        for c in checks {
+            let verdict = if c.pass { "pass" } else { "FAIL" };
+            writeln!(out, "  {verdict} {}: {} ({})", c.name, c.value, c.bound)?;
         }
     }
     Ok(())

@@ -23,6 +23,9 @@ fn the_suite_runs_every_controller_on_the_same_movements_reproducibly() {
             for c in ["pid-joint", "pid", "snn-cpu", "snn-chip"] {
                 assert!(table.lines().any(|l| l == c), "no block for {c} in\n{table}");
             }
+            for c in ["snn-cpu: acceptance", "snn-chip: acceptance"] {
+                assert!(table.lines().any(|l| l == c), "no {c} in\n{table}");
+            }
         }
         let json = std::fs::read_to_string(a.join("suite.json")).unwrap();
         assert_eq!(json, std::fs::read_to_string(b.join("suite.json")).unwrap(), "{arm}: the same suite twice");
@@ -46,6 +49,14 @@ fn the_suite_runs_every_controller_on_the_same_movements_reproducibly() {
                     assert!(ordered, "{arm} {controller} {}: {m} {p} {w}", s[0]);
                 }
             }
+        }
+        let acceptance = r["acceptance"].as_array().unwrap();
+        let judged: Vec<&str> = acceptance.iter().map(|a| a[0].as_str().unwrap()).collect();
+        assert_eq!(judged, ["snn-cpu", "snn-chip"], "{arm}: the spiking controllers are judged");
+        for a in acceptance {
+            let checks = a[1].as_array().unwrap();
+            assert_eq!(checks.len(), 8, "{arm}: every criterion with both baselines in the run");
+            assert!(checks.iter().all(|c| c["pass"].is_boolean() && !c["value"].as_str().unwrap().is_empty()));
         }
         let png = std::fs::read(a.join("speed_profiles.png")).unwrap();
         assert_eq!(&png[..4], b"\x89PNG");
@@ -76,4 +87,22 @@ fn splits_differ_and_sizes_are_bounded() {
     let o = suite(&["--steps-per-joint", "1000"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--steps-per-joint"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn the_chip_runs_a_netlist_given_on_the_command_line() {
+    let dir = Scratch::new("suite-netlist");
+    let netlist = concat!(env!("CARGO_MANIFEST_DIR"), "/../compiler/netlists/jaco_recruit.toml");
+    let out = dir.path("recruit");
+    let args = ["--controller", "snn-chip", "--steps-per-joint", "0", "--reaches", "1"];
+    let o = suite(&[&args[..], &["--netlist", netlist, "--out", out.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("suite.json")).unwrap()).unwrap();
+    assert_eq!(r["rows"].as_array().unwrap().len(), 1);
+    // A netlist with the wrong number of joints for the arm is refused by name.
+    let reacher = concat!(env!("CARGO_MANIFEST_DIR"), "/../compiler/netlists/reacher.toml");
+    let o = suite(&[&args[..], &["--netlist", reacher, "--out", out.to_str().unwrap()]].concat());
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("joint"), "{err}");
 }
