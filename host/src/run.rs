@@ -137,7 +137,7 @@ impl SnnController {
 }
 
 /// One run's record.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Trajectory {
     /// Sample times, s.
     pub t: Vec<f64>,
@@ -157,10 +157,20 @@ pub struct Trajectory {
     pub spikes: Vec<(u32, usize, u32)>,
     /// Spike-probe names, in probe order.
     pub probes: Vec<String>,
+    /// The probes that are motor units (E and F), whose spikes move the arm;
+    /// the others (the chip's PPCs) are recorded for the raster.
+    pub motor_probes: Vec<usize>,
     /// Modelled chip time over the run, ps (0 without a chip).
     pub chip_latency_ps: u64,
     /// Modelled chip energy over the run, fJ.
     pub chip_energy_fj: u64,
+}
+
+impl Trajectory {
+    /// Whether spike probe `k` is a motor unit.
+    pub fn is_motor(&self, k: usize) -> bool {
+        self.motor_probes.contains(&k)
+    }
 }
 
 /// Joint targets that take effect at given times (the first at t = 0).
@@ -327,6 +337,7 @@ pub fn run_schedule<const N: usize>(
         },
         spikes: Vec::new(),
         probes: Vec::new(),
+        motor_probes: Vec::new(),
         chip_latency_ps: 0,
         chip_energy_fj: 0,
     };
@@ -379,6 +390,7 @@ pub fn run_schedule<const N: usize>(
                 }
                 _ => (1..=N).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect(),
             };
+            rec.motor_probes = (0..2 * N).collect();
             Box::new(move |step, q, goal, vel, rec| {
                 let (theta, goal): (Vec<f64>, Vec<f64>) = (q.iter().copied().collect(), goal.iter().copied().collect());
                 let mut counts = vec![(0u32, 0u32); N];
@@ -402,6 +414,7 @@ pub fn run_schedule<const N: usize>(
             let link = link.take().ok_or_else(|| HostError::Ports("snn-chip needs a link".into()))?;
             let ports = snn.ports(N)?;
             rec.probes = snn.image.spike_probes.iter().map(|p| p.name.clone()).collect();
+            rec.motor_probes = ports.iter().flat_map(|p| p.e.iter().chain(&p.f).copied()).collect();
             Box::new(move |step, q, goal, vel, rec| {
                 let mut entries = Vec::with_capacity(4 * N);
                 for (j, p) in ports.iter().enumerate() {

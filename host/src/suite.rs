@@ -312,7 +312,8 @@ pub fn row<const N: usize>(
     let rest_speed: Vec<f64> = rec.ee[hold.clone()].windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
     let rest_spikes_per_s = spiking.then(|| {
         let from = rec.t.get(hold_from).copied().unwrap_or(f64::INFINITY);
-        let n: u64 = rec.spikes.iter().filter(|s| s.0 as f64 * 1e-3 > from).map(|s| s.2 as u64).sum();
+        let n: u64 =
+            rec.spikes.iter().filter(|s| s.0 as f64 * 1e-3 > from && rec.is_motor(s.1)).map(|s| s.2 as u64).sum();
         n as f64 / HOLD_S
     });
     Row {
@@ -652,6 +653,26 @@ mod tests {
         // Without the lead the filtered path starts already moving.
         let no_lead = crate::metrics::smoothness(&gaussian_filter(&x, sigma)[..300], dt).peak_jerk;
         assert!(no_lead > 2.0 * expected, "{no_lead}");
+    }
+
+    #[test]
+    fn rest_spikes_count_motor_units_only() {
+        // A hold with one motor spike and many proprioceptor spikes (and
+        // motor spikes before it): only the one is rest activity.
+        let dt = 0.01;
+        let n = ((MOVE_S + HOLD_S) / dt) as usize + 1;
+        let rec = Trajectory {
+            t: (0..n).map(|k| k as f64 * dt).collect(),
+            q: vec![vec![0.0, 0.0]; n],
+            ee: vec![[0.1, 0.0, 0.0]; n],
+            spikes: vec![(4000, 0, 1), (4000, 1, 7), (4500, 1, 9), (100, 0, 3)],
+            probes: vec!["j1.e".into(), "j1.eppc_pos".into()],
+            motor_probes: vec![0],
+            ..Trajectory::default()
+        };
+        let m = Movement { name: "step j1 +0.1".into(), joint: Some(0), target: [0.1, 0.0] };
+        let r = row(&m, [0.0, 0.0], "snn-chip", &rec, dt, true);
+        assert_eq!(r.rest_spikes_per_s, Some(1.0 / HOLD_S));
     }
 
     #[test]

@@ -267,7 +267,7 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             let hunting: u32 = rec
                 .spikes
                 .iter()
-                .filter(|&&(step, k, _)| step % interval_ms >= interval_ms - 1000 && is_motor(&rec.probes[k]))
+                .filter(|&&(step, k, _)| step % interval_ms >= interval_ms - 1000 && rec.is_motor(k))
                 .map(|s| s.2)
                 .sum();
             l += 0.002 * hunting as f64;
@@ -299,10 +299,6 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             Ok(l)
         }
     }
-}
-
-fn is_motor(probe: &str) -> bool {
-    probe.ends_with(".e") || probe.ends_with(".f")
 }
 
 /// The share of a movement (speed above 5 % of its peak) spent above 90 %
