@@ -8,13 +8,11 @@ use crate::netlist::{self, Network};
 use crate::{Compiled, NetlistError};
 
 /// Every shipped netlist file: (file name, text).
-pub const FILES: [(&str, &str); 6] = [
+pub const FILES: [(&str, &str); 4] = [
     ("one_joint.toml", include_str!("../netlists/one_joint.toml")),
     ("reacher_joint.toml", include_str!("../netlists/reacher_joint.toml")),
     ("reacher.toml", include_str!("../netlists/reacher.toml")),
     ("jaco.toml", include_str!("../netlists/jaco.toml")),
-    ("recruit_joint.toml", include_str!("../netlists/recruit_joint.toml")),
-    ("jaco_recruit.toml", include_str!("../netlists/jaco_recruit.toml")),
 ];
 
 /// The directory the shipped files appear to live in (in error messages).

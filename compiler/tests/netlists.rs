@@ -1,5 +1,6 @@
-//! The compiler on real files: every shipped netlist compiles to the paper's
-//! resource figures and runs on the emulator; every bad netlist in
+//! The compiler on real files: every shipped netlist compiles to its
+//! resource figures (the paper's, and Jaco's joint with its fine motor
+//! units) and runs on the emulator; every bad netlist in
 //! `tests/bad/` fails with the error its first line expects, at its line and
 //! column.
 
@@ -13,9 +14,11 @@ fn shipped_netlists_dir() -> std::path::PathBuf {
 }
 
 #[test]
-fn shipped_netlists_match_the_papers_resources() {
+fn shipped_netlists_have_their_resources() {
+    // Reacher's are the paper's; Jaco's joint adds two fine motor units and
+    // their four connections to the paper's 10 compartments and 8 connections.
     for (name, cx, connections) in
-        [("one_joint", 10, 8), ("reacher_joint", 10, 8), ("reacher", 20, 18), ("jaco", 60, 66)]
+        [("one_joint", 12, 12), ("reacher_joint", 10, 8), ("reacher", 20, 18), ("jaco", 72, 90)]
     {
         let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
         let r = report(&c.image);
@@ -31,7 +34,8 @@ fn shipped_netlists_run_on_the_chip() {
         // Round trip through the file format, as `netlist compile` + `chipemu run` do.
         let image = chip::Image::from_bytes(&c.image.to_bytes()).unwrap();
         let mut chip = Chip::new(&image, &SnipRegistry::builtin()).unwrap();
-        // Drive every ePPC− port: the extensors must fire, the flexors stay silent.
+        // Drive every ePPC− port: the extensors (and Jaco's fine extensors)
+        // must fire, the flexors stay silent.
         for port in chip.bias_ports().to_vec() {
             let mant = if port.name.ends_with("eppc_neg") { 600 } else { 0 };
             chip.set_bias(port.cx, chip::types::BiasMant::new(mant).unwrap(), chip::types::BiasExp::new(4).unwrap())
@@ -41,7 +45,7 @@ fn shipped_netlists_run_on_the_chip() {
         for probe in chip.spike_probes().to_vec() {
             let n = chip.spike_count(probe.cx).unwrap();
             let is = |m: &str| probe.name.ends_with(&format!(".{m}")) || probe.name == m;
-            if is("e") || is("eppc_neg") {
+            if is("e") || is("eppc_neg") || (name != "reacher" && is("e_fine")) {
                 assert!(n > 0, "{name}: {} never fired", probe.name);
             } else {
                 assert_eq!(n, 0, "{name}: {} fired without drive", probe.name);
@@ -54,8 +58,8 @@ fn shipped_netlists_run_on_the_chip() {
 fn ports_and_channels_follow_the_netlist() {
     let c = compile_file(&shipped_netlists_dir().join("jaco.toml")).unwrap();
     assert_eq!(c.image.bias_ports.len(), 24);
-    // E, F and the four PPCs of each joint.
-    assert_eq!(c.image.spike_probes.len(), 36);
+    // E, F, the fine units and the four PPCs of each joint.
+    assert_eq!(c.image.spike_probes.len(), 48);
     assert_eq!(c.image.bias_ports[0].name, "j1.eppc_pos");
     assert_eq!(c.image.snips, vec!["io".to_string()]);
     let bias = c.image.channels.iter().find(|ch| ch.name == "io.bias").unwrap();

@@ -418,9 +418,18 @@ pub fn page(r: &Results, figs: &str) -> String {
         "## 6. Resources\n\n| | ours | paper |\n|---|---|---|\n\
          | compartments | {} | 60 (10 per joint) |\n| connections | {} | 66 (8 per joint + 18 coupling) |\n\
          | cores | {} | 1 |\n| chips | {} | 1 |\n\n\
-         From `netlist report compiler/netlists/jaco.toml`; the per-joint count \
-         is compiler/netlists/one_joint.toml's 10 compartments and 8 connections.\n",
-        res.compartments, res.connections, res.cores, res.chips
+         From `netlist report compiler/netlists/jaco.toml`. Each joint \
+         (compiler/netlists/one_joint.toml) has {} compartments and {} connections: \
+         the paper's 10 and 8 plus two fine motor units, ours, with their four \
+         connections (docs/netlist.md). They are what lets the chip's joints stop \
+         within one angle step of their targets without hunting around them \
+         (section 7).\n",
+        res.compartments,
+        res.connections,
+        res.cores,
+        res.chips,
+        res.compartments / 6,
+        (res.connections - 18) / 6
     );
     held_out_section(w, &r.held_out, figs);
     let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);
@@ -524,7 +533,9 @@ within 15 % of the paper's rise and settling, without overshoot. *SNN \
 (chip)*: the paper's Loihi row overshoots 1.7 %, which it puts down to the \
 missing PSI; ours stays within the 2 % bound. For most of the step E fires \
 at its refractory-limited rate (a constant-speed ramp, slower than the \
-paper's rise), and the dPPC brake and the slow facilitation leaf end it.";
+paper's rise), the dPPC brake and the slow facilitation leaf end it, and \
+the fine motor units (ours, section 6) make the last single-step \
+corrections.";
 
 const SMOOTH_NOTES: &str = "\
 **Differences.** As in the paper, PID's jerk is one spike at the start (its \
@@ -561,13 +572,13 @@ mid-movement, as the paper's protocol allows.";
 
 const MULTI_NOTES: &str = "\
 **Differences.** The chip runs no PSI (as in the paper's deployment), so \
-the raster shows ePPC, dPPC, E and F of joint 1 but no PSI row. Each \
-movement ends a few millimetres from its point. \
-Between movements the chip's joints dither by about one angle step (the \
-small velocity ripple): a lone ePPC spike still sets off a short E burst \
-through the facilitation module, and the other side answers. The search \
-counts these spikes against a candidate but did not find a setting \
-without them.";
+the raster shows ePPC, dPPC, E, F and the fine units of joint 1 but no \
+PSI row. Each movement ends within about a millimetre of its point. \
+After each movement's burst the fine units make a few single-step \
+corrections (the lone ticks), and then nothing fires until the next \
+point: with the paper's ten compartments a lone ePPC spike set off a \
+burst of E spikes through the facilitation module, and the joints \
+dithered between movements (section 6 says what changed).";
 
 const TUNING_NOTES: &str = "\
 The host-side and CPU-network parameters are in `host/controllers.toml`; \
@@ -590,7 +601,12 @@ errors, a reached multi-point path and a bell-shaped Reacher speed. It \
 prints a whole controllers file and the chip values; both were copied into \
 the shipped files (the joint baseline's gains from the first Jaco search: \
 the loss is a plain sum, and a later search traded some of their fit for \
-less dithering). The starting points came from coarse sweeps over the \
+less dithering). Jaco's chip network then changed by design, not by \
+search: the fine motor units, the eightfold ePPC gain with an eighth of \
+the weight into the facilitation leaf, and a dPPC → motor weight of 0.2 \
+(compiler/netlists/one_joint.toml says why) were chosen on the suite's \
+tuning split; a `--samples 150 --seed 1` search from there found no \
+better chip values. The starting points came from coarse sweeps over the \
 same code: the angle step and the chip's 2 ms refractory period set the \
 ramp speed; a 1 s ePPC leak removed the chip's dead zone (with 100 ms a bias \
 below 0.01 never fires, and the joints stopped 0.01 rad short) once the \

@@ -92,7 +92,7 @@ fn splits_differ_and_sizes_are_bounded() {
 #[test]
 fn the_chip_runs_a_netlist_given_on_the_command_line() {
     let dir = Scratch::new("suite-netlist");
-    let netlist = concat!(env!("CARGO_MANIFEST_DIR"), "/../compiler/netlists/jaco_recruit.toml");
+    let netlist = concat!(env!("CARGO_MANIFEST_DIR"), "/../compiler/netlists/jaco.toml");
     let out = dir.path("recruit");
     let args = ["--controller", "snn-chip", "--steps-per-joint", "0", "--reaches", "1"];
     let o = suite(&[&args[..], &["--netlist", netlist, "--out", out.to_str().unwrap()]].concat());

@@ -24,7 +24,7 @@ fn compile_report_and_run_jaco() {
     let o = run("netlist", &["report", img.to_str().unwrap(), "--json"]);
     assert!(o.status.success());
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((r["compartments"].as_u64(), r["connections"].as_u64()), (Some(60), Some(66)));
+    assert_eq!((r["compartments"].as_u64(), r["connections"].as_u64()), (Some(72), Some(90)));
     assert_eq!((r["cores"].as_u64(), r["chips"].as_u64()), (Some(1), Some(1)));
     assert_eq!(r["per_core"].as_array().map(Vec::len), Some(1));
 
