@@ -31,7 +31,7 @@ fn compile_report_and_run_jaco() {
     // The same report straight from the netlist.
     let o = run("netlist", &["report", &netlists("jaco")]);
     let table = String::from_utf8_lossy(&o.stdout);
-    assert!(table.starts_with("jaco: 60 compartments, 66 connections on 1 core(s) of 1 chip(s)"), "{table}");
+    assert!(table.starts_with("jaco: 72 compartments, 90 connections on 1 core(s) of 1 chip(s)"), "{table}");
 
     let o =
         run("chipemu", &["run", img.to_str().unwrap(), "--steps", "20", "--probe", "j1.e", "--probe", "j6.fac_f_root"]);

@@ -57,7 +57,8 @@ fn the_shipped_netlist_written_out_runs_like_the_default_and_a_changed_copy_diff
     );
     assert!(a != b, "changed weights change the run");
     // A netlist without joints is refused with the rule.
-    std::fs::write(cwd.join("nets/nojoint.toml"), text.replace("[[joint]]\nprefix = \"\"\n", "")).unwrap();
+    let joint = text.find("[[joint]]").expect("one_joint.toml ends with its joint");
+    std::fs::write(cwd.join("nets/nojoint.toml"), &text[..joint]).unwrap();
     refused(&run("host", &["run", "--netlist", "nets/nojoint.toml", "--out", "x"], &cwd), "declares 0 joint(s)");
 }
 
