@@ -636,3 +636,30 @@ fn write_data(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError
     std::fs::write(&path, serde_json::to_string_pretty(m).expect("metrics serialize")).map_err(io_err(&path))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped chip joint stops within one angle step of small targets
+    /// and then rests: its fine motor units make the last corrections, and a
+    /// lone ePPC spike no longer sets off a burst of E spikes (with the
+    /// paper's ten compartments the joints stopped up to 10 mrad short, or
+    /// hunted around their targets when the ePPC leak was lengthened).
+    #[test]
+    fn the_chip_joint_ends_small_steps_within_one_angle_step_and_rests() {
+        let snn = compile_jaco().unwrap();
+        let step = snn.settings.angle_step_rad;
+        for (joint, delta) in [(0, 0.02), (1, -0.011), (3, 0.006)] {
+            let start = plant::arms::JACO_START;
+            let mut target = start;
+            target[joint] += delta;
+            let mut link = embedded(&snn.image).unwrap();
+            let rec = run_jaco(ControllerKind::SnnChip, start, target, 5.0, Some(&mut link), Some(&snn)).unwrap();
+            let error = (rec.q.last().unwrap()[joint] - target[joint]).abs();
+            assert!(error <= step, "joint {joint} by {delta}: {error} rad from the target (one step: {step})");
+            let late: u32 = rec.spikes.iter().filter(|s| s.0 > 3000 && rec.is_motor(s.1)).map(|s| s.2).sum();
+            assert!(late <= 4, "joint {joint} by {delta}: {late} motor spikes in the last 2 s");
+        }
+    }
+}
