@@ -22,7 +22,8 @@ pub struct Check {
     pub restates_tuning: bool,
 }
 
-/// Rest motion and spike rate a hold may show and still count as at rest.
+/// Peak-to-peak end-effector motion a hold may show and still count as
+/// at rest, m.
 pub const REST_MAX_M: f64 = 0.001;
 /// Motor spikes per second a hold may show.
 pub const REST_MAX_SPIKES_PER_S: f64 = 2.0;
