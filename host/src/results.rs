@@ -126,6 +126,12 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     Ok((results, Runs { table1: t1, smoothness: t2, ablation: t3, human, multipoint }))
 }
 
+/// Jaco's joints, and the coupling synapses between them (jaco.toml: 9
+/// leading → subordinate pairs, one synapse a side), for the per-joint
+/// resource counts.
+const JACO_JOINTS: usize = 6;
+const JACO_COUPLING: usize = 18;
+
 fn within(value: Option<f64>, paper: f64, tol: f64) -> bool {
     value.is_some_and(|v| (v - paper).abs() <= tol * paper)
 }
@@ -416,7 +422,7 @@ pub fn page(r: &Results, figs: &str) -> String {
     let _ = writeln!(
         w,
         "## 6. Resources\n\n| | ours | paper |\n|---|---|---|\n\
-         | compartments | {} | 60 (10 per joint) |\n| connections | {} | 66 (8 per joint + 18 coupling) |\n\
+         | compartments | {} | 60 (10 per joint) |\n| connections | {} | 66 (8 per joint + {JACO_COUPLING} coupling) |\n\
          | cores | {} | 1 |\n| chips | {} | 1 |\n\n\
          From `netlist report compiler/netlists/jaco.toml`. Each joint \
          (compiler/netlists/one_joint.toml) has {} compartments and {} connections: \
@@ -428,8 +434,8 @@ pub fn page(r: &Results, figs: &str) -> String {
         res.connections,
         res.cores,
         res.chips,
-        res.compartments / 6,
-        (res.connections - 18) / 6
+        res.compartments / JACO_JOINTS,
+        res.connections.saturating_sub(JACO_COUPLING) / JACO_JOINTS
     );
     held_out_section(w, &r.held_out, figs);
     let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);

@@ -194,13 +194,22 @@ pub struct Row {
     pub movement_time_s: f64,
 }
 
+/// The Gaussian kernel's reach on each side, samples (4σ; none for σ ≤ 0).
+fn half_width(sigma: f64) -> usize {
+    if sigma > 0.0 {
+        (4.0 * sigma).ceil() as usize
+    } else {
+        0
+    }
+}
+
 /// A zero-phase Gaussian low-pass of each coordinate of `x` (σ in samples),
 /// the ends padded with their first and last values.
 pub fn gaussian_filter(x: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
     if sigma <= 0.0 || x.is_empty() {
         return x.to_vec();
     }
-    let half = (4.0 * sigma).ceil() as isize;
+    let half = half_width(sigma) as isize;
     let kernel: Vec<f64> = (-half..=half).map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp()).collect();
     let norm: f64 = kernel.iter().sum();
     let last = x.len() as isize - 1;
@@ -218,17 +227,16 @@ pub fn gaussian_filter(x: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// The low-pass of a path that starts from rest: `x` with `lead` samples of
-/// its first position before it, filtered, so that the filter's spread of
-/// the start reaches back into the rest before t = 0. Returns the filtered
-/// path with its lead and the lead's length: a path filtered without it
-/// begins already moving, and measuring it "from rest" puts a false jerk
-/// spike at t = 0 on every controller that starts at once.
+/// The low-pass of a path that starts from rest: `x` with the kernel's
+/// reach of its first position before it, filtered, so that the filter's
+/// spread of the start reaches back into the rest before t = 0. Returns the
+/// filtered path with its lead and the lead's length: a path filtered
+/// without it begins already moving, and measuring it "from rest" puts a
+/// false jerk spike at t = 0 on every controller that starts at once.
 pub fn low_pass_from_rest(x: &[[f64; 3]], sigma: f64) -> (Vec<[f64; 3]>, usize) {
-    let lead = if sigma > 0.0 { (4.0 * sigma).ceil() as usize } else { 0 };
-    let padded: Vec<[f64; 3]> =
-        x.first().map(|&p| vec![p; lead]).unwrap_or_default().into_iter().chain(x.iter().copied()).collect();
-    let lead = if x.is_empty() { 0 } else { lead };
+    let Some(&start) = x.first() else { return (Vec::new(), 0) };
+    let lead = half_width(sigma);
+    let padded: Vec<[f64; 3]> = std::iter::repeat_n(start, lead).chain(x.iter().copied()).collect();
     (gaussian_filter(&padded, sigma), lead)
 }
 
