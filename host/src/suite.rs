@@ -146,6 +146,8 @@ pub struct Row {
     pub movement: String,
     /// The controller.
     pub controller: String,
+    /// The joint targets, rad (`host run --targets` reruns the movement).
+    pub target_rad: Vec<f64>,
     /// Step size of the moved joint, rad (a reach: its largest joint change).
     pub amplitude_rad: f64,
     /// End-effector distance from start to goal, m.
@@ -174,11 +176,15 @@ pub struct Row {
     pub rest_spikes_per_s: Option<f64>,
     /// Peak end-effector speed during the movement, m/s.
     pub peak_speed: f64,
-    /// Time of peak speed as a fraction of the movement time.
+    /// Time of peak speed as a fraction of the shape window.
     pub peak_speed_at: f64,
-    /// R² of the speed profile against a minimum-jerk profile of the same
-    /// distance and duration.
+    /// R² of the speed profile in the shape window against a minimum-jerk
+    /// profile of the same distance and duration.
     pub min_jerk_r2: f64,
+    /// The shape window, s from the start: from the first to the last
+    /// sample of the movement window at or above `SHAPE_THRESHOLD` of the
+    /// peak speed (NaN when the end effector does not move).
+    pub shape_window_s: [f64; 2],
     /// Peak end-effector jerk of the raw path, m/s³.
     pub peak_jerk_raw: f64,
     /// Peak end-effector jerk after the low-pass filter, m/s³.
@@ -189,7 +195,7 @@ pub struct Row {
     pub ldlj: f64,
     /// Spectral arc length of the filtered speed profile.
     pub sparc: f64,
-    /// The movement time the shape measures use, s: the 2 % settling time of
+    /// The movement time the jerk measures use, s: the 2 % settling time of
     /// the end effector's approach, or the whole movement window.
     pub movement_time_s: f64,
 }
@@ -240,21 +246,54 @@ pub fn low_pass_from_rest(x: &[[f64; 3]], sigma: f64) -> (Vec<[f64; 3]>, usize) 
     (gaussian_filter(&padded, sigma), lead)
 }
 
-/// R² of `speed` (sampled every `dt` from the movement's start) against the
-/// minimum-jerk speed profile covering `dist` in `duration`.
-pub fn min_jerk_r2(speed: &[f64], dt: f64, dist: f64, duration: f64) -> f64 {
-    let n = ((duration / dt).round() as usize).min(speed.len());
+/// The fraction of its peak speed at which a movement starts and ends for
+/// the shape measures, the usual onset/offset threshold of reaching studies.
+pub const SHAPE_THRESHOLD: f64 = 0.05;
+
+/// The samples of `speed` from the first to the last at or above
+/// `SHAPE_THRESHOLD` of its peak: the movement whose shape is compared with
+/// a minimum-jerk bell. A creep towards the goal below the threshold is
+/// left to the settling and final-error measures; a corrective
+/// sub-movement above it stays in, and lowers the score. None when the
+/// path never moves.
+pub fn moving_span(speed: &[f64]) -> Option<std::ops::Range<usize>> {
+    let peak = speed.iter().copied().fold(0.0, f64::max);
+    if peak <= 0.0 || !peak.is_finite() {
+        return None;
+    }
+    let on = speed.iter().position(|&v| v >= SHAPE_THRESHOLD * peak)?;
+    let off = speed.iter().rposition(|&v| v >= SHAPE_THRESHOLD * peak)?;
+    Some(on..off + 1)
+}
+
+/// R² of `speed` (one movement, sampled every `dt` from its onset to its
+/// offset at `SHAPE_THRESHOLD`) against the minimum-jerk speed profile with
+/// the same onset, offset and distance between them: a bell 30τ²(1−τ)²
+/// (its peak 15/8 at τ = ½) crosses the threshold at τ₀ and 1 − τ₀, so
+/// the samples are compared with τ ∈ [τ₀, 1 − τ₀] and the bell is scaled to
+/// the distance covered there. A perfect bell scores 1.
+pub fn min_jerk_r2(speed: &[f64], dt: f64) -> f64 {
+    let n = speed.len();
+    let dist = speed.iter().sum::<f64>() * dt;
     if n < 3 || dist <= 0.0 {
         return f64::NAN;
     }
-    let s = &speed[..n];
+    // τ₀(1 − τ₀) = √(threshold · (15/8) / 30).
+    let tau0 = 0.5 * (1.0 - (1.0 - 4.0 * (SHAPE_THRESHOLD / 16.0).sqrt()).sqrt());
+    let position = |t: f64| t.powi(3) * (10.0 - 15.0 * t + 6.0 * t * t);
+    let span = 1.0 - 2.0 * tau0;
+    let duration = n as f64 * dt / span;
+    let amplitude = dist / (position(1.0 - tau0) - position(tau0));
     let model = |k: usize| {
-        let tau = k as f64 * dt / duration;
-        dist / duration * 30.0 * tau * tau * (1.0 - tau).powi(2)
+        let tau = tau0 + span * (k as f64 + 0.5) / n as f64;
+        amplitude / duration * 30.0 * tau * tau * (1.0 - tau).powi(2)
     };
-    let mean = s.iter().sum::<f64>() / n as f64;
-    let ss_res: f64 = s.iter().enumerate().map(|(k, v)| (v - model(k)).powi(2)).sum();
-    let ss_tot: f64 = s.iter().map(|v| (v - mean).powi(2)).sum();
+    let mean = dist / (n as f64 * dt);
+    let ss_res: f64 = speed.iter().enumerate().map(|(k, v)| (v - model(k)).powi(2)).sum();
+    let ss_tot: f64 = speed.iter().map(|v| (v - mean).powi(2)).sum();
+    if ss_tot <= 1e-12 * speed.iter().map(|v| v * v).sum::<f64>() {
+        return f64::NAN;
+    }
     1.0 - ss_res / ss_tot
 }
 
@@ -310,10 +349,17 @@ pub fn row<const N: usize>(
     let (with_lead, lead) = low_pass_from_rest(&rec.ee, JERK_FILTER_SIGMA_S / dt);
     let filtered = &with_lead[lead..];
     let speed: Vec<f64> = filtered.windows(2).map(|w| distance(&w[1], &w[0]) / dt).collect();
-    let (k_peak, peak_speed) = speed[..(moving - 1).min(speed.len())]
-        .iter()
-        .enumerate()
-        .fold((0, 0.0), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    let window = &speed[..hold_from.min(speed.len())];
+    let (k_peak, peak_speed) = window.iter().enumerate().fold((0, 0.0), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    let span = moving_span(window);
+    let (peak_speed_at, min_jerk_r2, shape_s) = match &span {
+        Some(r) => (
+            ((k_peak - r.start) as f64 + 0.5) / r.len() as f64,
+            min_jerk_r2(&window[r.clone()], dt),
+            [r.start as f64 * dt, r.end as f64 * dt],
+        ),
+        None => (f64::NAN, f64::NAN, [f64::NAN; 2]),
+    };
     // Jerk, LDLJ and SPARC over the movement and the filter's lead-in.
     let smooth = smoothness(&with_lead[..lead + moving.min(filtered.len())], dt);
     let raw = smoothness(&rec.ee[..moving.min(rec.ee.len())], dt);
@@ -327,6 +373,7 @@ pub fn row<const N: usize>(
     Row {
         movement: m.name.clone(),
         controller: controller.to_string(),
+        target_rad: m.target.to_vec(),
         amplitude_rad: amplitude,
         distance_m: dist,
         overshoot_pct: js.overshoot_pct,
@@ -341,8 +388,9 @@ pub fn row<const N: usize>(
         rest_peak_speed: rest_speed.iter().copied().fold(0.0, f64::max),
         rest_spikes_per_s,
         peak_speed,
-        peak_speed_at: (k_peak as f64 + 0.5) * dt / movement_time_s,
-        min_jerk_r2: min_jerk_r2(&speed, dt, dist, movement_time_s),
+        peak_speed_at,
+        min_jerk_r2,
+        shape_window_s: shape_s,
         peak_jerk_raw: raw.peak_jerk,
         peak_jerk: smooth.peak_jerk,
         integrated_squared_jerk: smooth.integrated_squared_jerk,
@@ -685,16 +733,39 @@ mod tests {
 
     #[test]
     fn a_minimum_jerk_profile_scores_one() {
-        let (dt, dur, dist) = (1e-3, 0.8, 0.3);
-        let speed: Vec<f64> = (0..800)
+        let (dt, n) = (1e-3, 800);
+        let bell: Vec<f64> = (0..n)
             .map(|k| {
-                let tau = k as f64 * dt / dur;
-                dist / dur * 30.0 * tau * tau * (1.0 - tau).powi(2)
+                let tau = (k as f64 + 0.5) / n as f64;
+                30.0 * tau * tau * (1.0 - tau).powi(2)
             })
             .collect();
-        assert!((min_jerk_r2(&speed, dt, dist, dur) - 1.0).abs() < 1e-12);
-        let flat = vec![dist / dur; 800];
-        assert!(min_jerk_r2(&flat, dt, dist, dur) < 0.5, "a plateau is not a bell");
+        let r = moving_span(&bell).unwrap();
+        let r2 = min_jerk_r2(&bell[r], dt);
+        assert!((r2 - 1.0).abs() < 1e-3, "{r2}");
+        assert!(min_jerk_r2(&[0.4; 800], dt).is_nan(), "no variance: the score does not apply");
+        let plateau: Vec<f64> = (0..n).map(|k| if (100..700).contains(&k) { 0.5 } else { 0.1 }).collect();
+        assert!(min_jerk_r2(&plateau, dt) < 0.5, "a plateau is not a bell");
+    }
+
+    #[test]
+    fn the_shape_window_leaves_out_rest_and_a_slow_creep_but_keeps_a_correction() {
+        let bell = |k: usize, n: usize| {
+            let tau = (k as f64 + 0.5) / n as f64;
+            30.0 * tau * tau * (1.0 - tau).powi(2)
+        };
+        let mut speed = vec![0.0; 50];
+        speed.extend((0..400).map(|k| bell(k, 400)));
+        speed.extend(vec![0.02; 300]); // creeping at 1 % of the peak
+        let r = moving_span(&speed).unwrap();
+        assert!(r.start > 50 && r.start < 80 && r.end > 420 && r.end < 450, "{r:?}");
+        let r2 = min_jerk_r2(&speed[r], 1e-3);
+        assert!(r2 > 0.99, "{r2}");
+        speed.extend((0..100).map(|k| 0.5 * bell(k, 100))); // a second sub-movement
+        let r = moving_span(&speed).unwrap();
+        assert!(r.end > 800);
+        assert!(min_jerk_r2(&speed[r], 1e-3) < 0.5);
+        assert_eq!(moving_span(&[0.0; 10]), None);
     }
 
     #[test]
