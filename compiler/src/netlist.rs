@@ -543,6 +543,10 @@ struct Resolver<'a> {
     read: ReadFile<'a>,
     /// Files read so far, parsed.
     parsed: HashMap<PathBuf, std::rc::Rc<Parsed>>,
+    /// Each path's canonical form, found once: the self-inclusion check
+    /// compares every instance with the files above it, and a path's
+    /// canonical form costs a system call per component.
+    canonical: HashMap<PathBuf, PathBuf>,
     /// Instances expanded so far.
     instances: usize,
     /// Full name → node, for reference resolution.
@@ -562,11 +566,24 @@ impl<'a> Resolver<'a> {
             net,
             read,
             parsed: HashMap::new(),
+            canonical: HashMap::new(),
             instances: 0,
             names: HashMap::new(),
             compartments: 0,
             synapses: 0,
         }
+    }
+
+    /// `path` resolved through links and `..`, or as given where it names
+    /// no file on disk (a reader's own files); the same file gives the same
+    /// key either way.
+    fn canonical(&mut self, path: &Path) -> PathBuf {
+        if let Some(c) = self.canonical.get(path) {
+            return c.clone();
+        }
+        let c = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+        self.canonical.insert(path.to_path_buf(), c.clone());
+        c
     }
 
     fn file(&mut self, path: &Path, prefix: &str, top: bool, stack: &mut Vec<PathBuf>) -> Result<(), NetlistError> {
@@ -663,7 +680,8 @@ impl<'a> Resolver<'a> {
             let element = format!("instance '{}'", i.name.get_ref());
             check_name(i.name.get_ref(), &at(i.name.span().start), "instance")?;
             let child = path.parent().unwrap_or(Path::new(".")).join(i.netlist.get_ref());
-            if stack.iter().any(|p| same_file(p, &child)) {
+            let key = self.canonical(&child);
+            if stack.iter().any(|p| self.canonical(p) == key) {
                 return Err(NetlistError::new(&loc, element, format!("{} includes itself", child.display())));
             }
             if stack.len() >= MAX_INSTANCE_DEPTH {
@@ -1062,13 +1080,6 @@ impl<'a> Resolver<'a> {
                 format!("'{}' is not a population", ps.population.get_ref()),
             )),
         }
-    }
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => a == b,
     }
 }
 
