@@ -30,11 +30,12 @@ pub const REST_MAX_SPIKES_PER_S: f64 = 2.0;
 
 /// The suite's criteria for each spiking controller in `rows` (the
 /// baselines are what two of them compare against): overshoot and final
-/// error of the steps (the latter against one `angle_step_rad`), their
+/// error of the steps (the latter against one angle step of the
+/// controller's network, `angle_step_rad(name)`), their
 /// median settling against the joint-space baseline's, the reaches'
 /// distance when the movement window ends, every hold at rest, and the
 /// reaches' smoothness against the OSC on the same movement.
-pub fn held_out(rows: &[Row], angle_step_rad: f64) -> Vec<(String, Vec<Check>)> {
+pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(String, Vec<Check>)> {
     fn of<'a>(rows: &'a [Row], c: &'a str) -> impl Iterator<Item = &'a Row> + 'a {
         rows.iter().filter(move |r| r.controller == c)
     }
@@ -60,6 +61,7 @@ pub fn held_out(rows: &[Row], angle_step_rad: f64) -> Vec<(String, Vec<Check>)> 
                 let os = steps.iter().map(|r| r.overshoot_pct).fold(0.0, f64::max);
                 check("steps: worst overshoot", format!("{os:.2} %"), "≤ 2 %".into(), os <= 2.0);
                 let fe = steps.iter().map(|r| r.final_error_rad).fold(0.0, f64::max);
+                let angle_step_rad = angle_step_rad(c);
                 check(
                     "steps: worst final error",
                     format!("{:.2} mrad ({:.1} steps)", fe * 1e3, fe / angle_step_rad),
@@ -147,7 +149,7 @@ mod tests {
     }
 
     fn verdicts(rows: &[Row]) -> Vec<(String, Vec<(String, bool)>)> {
-        held_out(rows, 0.002)
+        held_out(rows, &|_| 0.002)
             .into_iter()
             .map(|(c, checks)| (c, checks.into_iter().map(|k| (k.name, k.pass)).collect()))
             .collect()

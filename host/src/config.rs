@@ -72,6 +72,17 @@ impl Controllers {
             if let Some((k, v)) = positive.iter().find(|(_, v)| *v <= 0.0) {
                 return Err(format!("{arm}.{k} = {v} must be positive"));
             }
+            if let Some(v) = s.chip_angle_step_rad {
+                if v <= 0.0 {
+                    return Err(format!("{arm}.snn.chip_angle_step_rad = {v} must be positive"));
+                }
+                if arm == "reacher" {
+                    return Err(format!(
+                        "reacher.snn.chip_angle_step_rad = {v}: Reacher's spikes are torque impulses \
+                         calibrated from angle_step_rad, shared by both networks; leave it out"
+                    ));
+                }
+            }
             if !(1..=MAX_WINDOW).contains(&s.velocity_window_steps) {
                 return Err(format!(
                     "{arm}.snn.velocity_window_steps = {} is outside 1..={MAX_WINDOW}",
@@ -117,6 +128,11 @@ mod tests {
             (set("w_motor", "1e300"), "jaco.snn.cpu.w_motor = 1e+300 is outside"),
             (set("velocity_window_steps", "0"), "velocity_window_steps = 0 is outside"),
             (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
+            (set("chip_angle_step_rad", "0"), "jaco.snn.chip_angle_step_rad = 0 must be positive"),
+            (
+                SHIPPED.replace("[reacher.snn]\n", "[reacher.snn]\nchip_angle_step_rad = 0.01\n"),
+                "reacher.snn.chip_angle_step_rad = 0.01: Reacher's spikes are torque impulses",
+            ),
         ] {
             let e = Controllers::parse(&bad, "x.toml").unwrap_err();
             assert!(e.starts_with("x.toml: ") && e.contains(key), "{e}");

@@ -503,7 +503,13 @@ fn acceptance_table(w: &mut String, acceptance: &[(String, Vec<Check>)]) {
         let cells: Vec<String> = acceptance
             .iter()
             .map(|(_, checks)| match checks.get(k) {
-                Some(x) => format!("{} {}", if x.pass { "pass" } else { "**FAIL**" }, x.value),
+                Some(x) => {
+                    let verdict = if x.pass { "pass" } else { "**FAIL**" };
+                    // A bound that differs per controller (the angle step of
+                    // each network) is given with the value it judged.
+                    let own = if x.bound == c.bound { String::new() } else { format!(" (bound {})", x.bound) };
+                    format!("{verdict} {}{own}", x.value)
+                }
                 None => "—".into(),
             })
             .collect();
@@ -612,7 +618,15 @@ search: the fine motor units, the eightfold ePPC gain with an eighth of \
 the weight into the facilitation leaf, and a dPPC → motor weight of 0.2 \
 (compiler/netlists/one_joint.toml says why) were chosen on the suite's \
 tuning split; a `--samples 150 --seed 1` search from there found no \
-better chip values. The starting points came from coarse sweeps over the \
+better chip values. Two host-side values were then set by hand on a \
+larger draw of the tuning split (three steps per joint, fifteen reaches): \
+Jaco's joint tracking gains went from 2500/100 to 1600/80, because the \
+stiffer tracker passed each spike's step on to the end effector as jerk; \
+and the chip network got its own angle step, 1.6 mrad, because its motor \
+units fire at most 333 times a second, so the step sets its top joint \
+speed (about 0.53 rad/s), and with the CPU network's 1.53 mrad the \
+largest steps were still moving when the 3 s window ended. The CPU \
+network keeps 1.53 mrad, which its Table I rise needs. The starting points came from coarse sweeps over the \
 same code: the angle step and the chip's 2 ms refractory period set the \
 ramp speed; a 1 s ePPC leak removed the chip's dead zone (with 100 ms a bias \
 below 0.01 never fires, and the joints stopped 0.01 rad short) once the \

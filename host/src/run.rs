@@ -84,8 +84,13 @@ impl ControllerKind {
 pub struct SnnSettings {
     /// Error and velocity encoding.
     pub encoding: Encoding,
-    /// Joint-angle change per E (+) or F (−) spike, rad.
+    /// Joint-angle change per E (+) or F (−) spike, rad (Reacher: the angle
+    /// its calibrated torque impulse moves).
     pub angle_step_rad: f64,
+    /// The chip network's angle per motor spike where it differs from
+    /// `angle_step_rad`, the CPU network's (angle-driven arms only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chip_angle_step_rad: Option<f64>,
     /// Window of the dθ/dt estimate, steps.
     pub velocity_window_steps: usize,
     /// Joint-space tracking gains of the commanded angles.
@@ -97,6 +102,14 @@ pub struct SnnSettings {
 }
 
 impl SnnSettings {
+    /// The joint-angle change per motor spike of `controller`'s network.
+    pub fn angle_step(&self, controller: ControllerKind) -> f64 {
+        match controller {
+            ControllerKind::SnnChip => self.chip_angle_step_rad.unwrap_or(self.angle_step_rad),
+            _ => self.angle_step_rad,
+        }
+    }
+
     /// These settings for an image compiled at `scale`.
     pub fn with_scale(mut self, scale: f64) -> Self {
         self.encoding.scale = scale;
@@ -373,6 +386,7 @@ pub fn run_schedule<const N: usize>(
         return Ok(rec);
     }
     let cfg = snn.map_or(setup.tuning.snn, |c| c.settings);
+    let step_rad = cfg.angle_step(controller);
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
@@ -441,7 +455,7 @@ pub fn run_schedule<const N: usize>(
         let u = match setup.actuation {
             Actuation::Angle => {
                 for (j, &(e, f)) in counts.iter().enumerate() {
-                    cmd[j] += cfg.angle_step_rad * (e as f64 - f as f64);
+                    cmd[j] += step_rad * (e as f64 - f as f64);
                 }
                 // No velocity feed-forward: a finite difference of the
                 // step-wise command would put a jerk spike on every spike.
@@ -649,7 +663,7 @@ mod tests {
     #[test]
     fn the_chip_joint_ends_small_steps_within_one_angle_step_and_rests() {
         let snn = compile_jaco().unwrap();
-        let step = snn.settings.angle_step_rad;
+        let step = snn.settings.angle_step(ControllerKind::SnnChip);
         for (joint, delta) in [(0, 0.02), (1, -0.011), (3, 0.006)] {
             let start = plant::arms::JACO_START;
             let mut target = start;

@@ -573,9 +573,13 @@ pub fn run(
         }
     };
     let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
-    let angle_step_rad = match arm {
-        Arm::Jaco => bench.ctl.jaco.snn.angle_step_rad,
-        Arm::Reacher => bench.ctl.reacher.snn.angle_step_rad,
+    let settings = match arm {
+        Arm::Jaco => bench.ctl.jaco.snn,
+        Arm::Reacher => bench.ctl.reacher.snn,
+    };
+    let angle_step_rad = |c: &str| {
+        let kind = CONTROLLERS.iter().copied().find(|k| k.name() == c);
+        kind.map_or(settings.angle_step_rad, |k| settings.angle_step(k))
     };
     let result = SuiteResult {
         arm: name.into(),
@@ -584,7 +588,7 @@ pub fn run(
         window_s: (MOVE_S, HOLD_S),
         jerk_filter_sigma_s: JERK_FILTER_SIGMA_S,
         summary: summarise(&rows, &names),
-        acceptance: crate::acceptance::held_out(&rows, angle_step_rad),
+        acceptance: crate::acceptance::held_out(&rows, &angle_step_rad),
         rows,
     };
     std::fs::create_dir_all(out).map_err(crate::run::io_err(out))?;
