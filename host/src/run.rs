@@ -57,7 +57,8 @@ pub enum ControllerKind {
     /// abr_control's joint-space controller on the joint targets (the
     /// baseline of a single-joint step, Table I).
     JointPid,
-    /// The paper's floating-point network (Eq. 1–5) on the host's CPU.
+    /// The paper's floating-point network (Eq. 1–5) on the host's CPU (on Jaco
+    /// with fine motor units, ours: see `snn_cpu`).
     SnnCpu(crate::snn_cpu::Ablation),
 }
 
@@ -398,8 +399,8 @@ pub fn run_schedule<const N: usize>(
             let mut net = crate::snn_cpu::CpuNetwork::new(N, setup.coupling.clone(), cfg.cpu, ablation);
             rec.probes = match snn {
                 Some(c) if c.joints.len() == N => {
-                    // The CPU network has one unit a side: name its spikes
-                    // after the chip network's first.
+                    // One probe a side (a fine unit's spikes count on its
+                    // side's), named after the chip network's first unit.
                     c.joints.iter().flat_map(|j| [j.extensor[0].clone(), j.flexor[0].clone()]).collect()
                 }
                 _ => (1..=N).flat_map(|j| [format!("j{j}.e"), format!("j{j}.f")]).collect(),
@@ -410,12 +411,12 @@ pub fn run_schedule<const N: usize>(
                 let mut counts = vec![(0u32, 0u32); N];
                 for k in 0..snn_steps {
                     for (j, (e, f)) in net.step(&theta, &goal, vel).into_iter().enumerate() {
-                        counts[j].0 += u32::from(e);
-                        counts[j].1 += u32::from(f);
+                        counts[j].0 += e;
+                        counts[j].1 += f;
                         let t = step as u32 * snn_steps + k + 1;
-                        for (probe, spiked) in [(2 * j, e), (2 * j + 1, f)] {
-                            if spiked {
-                                rec.spikes.push((t, probe, 1));
+                        for (probe, n) in [(2 * j, e), (2 * j + 1, f)] {
+                            if n > 0 {
+                                rec.spikes.push((t, probe, n));
                             }
                         }
                     }

@@ -12,6 +12,13 @@
 //!   g(t) = max(0, g_max − p(t)), d_PSI = exp(−1 ms / 50 ms), U_PSI = 0.005;
 //!   the PSI neuron is driven by both ePPCs.
 //! - Eq. 5: the ePPC → motor weight is W·f·g.
+//!
+//! Ours, not the paper's, and off unless `w_fine` is set: a fine motor unit
+//! a side, as on the chip (compiler/netlists/one_joint.toml). Facilitation
+//! needs a sustained ePPC rate to drive E or F, so without them the joint
+//! stops where the error is too small to sustain it, several angle steps
+//! short; a fine unit turns each ePPC spike into one angle step, at most one
+//! every `fine_refractory_ms`, and E or F silences its own.
 
 use serde::Serialize;
 
@@ -40,6 +47,30 @@ impl Lif {
             self.v = self.v * self.d_v + self.u;
             false
         }
+    }
+}
+
+/// A fine motor unit: a [`Lif`] whose voltage is held at 0 for `wait`
+/// steps after each spike (its current still integrates, as on the chip).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fine {
+    lif: Lif,
+    wait: u32,
+}
+
+impl Fine {
+    fn step(&mut self, input: f64, refractory: u32) -> bool {
+        if self.wait > 0 {
+            self.wait -= 1;
+            self.lif.u = self.lif.u * self.lif.d_u + input;
+            self.lif.v = 0.0;
+            return false;
+        }
+        let spiked = self.lif.step(input);
+        if spiked {
+            self.wait = refractory;
+        }
+        spiked
     }
 }
 
@@ -78,7 +109,21 @@ pub struct CpuParams {
     pub u_psi: f64,
     /// g_max.
     pub g_max: f64,
+    /// ePPC → fine motor unit weight (ours; 0: no fine units).
+    #[serde(default)]
+    pub w_fine: f64,
+    /// The fine units' refractory period, ms.
+    #[serde(default = "fine_refractory_ms")]
+    pub fine_refractory_ms: f64,
 }
+
+fn fine_refractory_ms() -> f64 {
+    50.0
+}
+
+/// E or F → its own fine unit: while the facilitated path moves the joint,
+/// a fine step in the same millisecond would double the step.
+const FINE_INHIBITION: f64 = -0.5;
 
 impl CpuParams {
     /// The paper's values where it gives them (τ_fac 500 ms, U_fac 0.005,
@@ -96,6 +141,8 @@ impl CpuParams {
             tau_psi_ms: 50.0,
             u_psi: 0.005,
             g_max: 1.0,
+            w_fine: 0.0,
+            fine_refractory_ms: fine_refractory_ms(),
         }
     }
 }
@@ -110,6 +157,8 @@ struct Joint {
     e: Lif,
     f: Lif,
     psi: Lif,
+    /// The fine units of E and F.
+    fine: [Fine; 2],
     /// Facilitation of ePPC⁻ → E and of ePPC⁺ → F.
     fac: [f64; 2],
     /// Accumulated presynaptic inhibition.
@@ -132,6 +181,7 @@ impl Joint {
             e: motor,
             f: motor,
             psi: motor,
+            fine: [Fine { lif: motor, wait: 0 }; 2],
             fac: [0.0; 2],
             p: 0.0,
             spikes: [false; 7],
@@ -159,8 +209,8 @@ impl CpuNetwork {
     }
 
     /// One step: joint angles, targets and velocities in; per joint the
-    /// (E, F) spikes out.
-    pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(bool, bool)> {
+    /// extensor and flexor spikes out (E and its fine unit, F and its).
+    pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(u32, u32)> {
         let p = self.params;
         let (d_fac, d_psi) = self.decays;
         let previous: Vec<[bool; 7]> = self.joints.iter().map(|j| j.spikes).collect();
@@ -195,7 +245,16 @@ impl CpuNetwork {
                 j.psi.step(w(s[0], p.w_psi) + w(s[1], p.w_psi)),
             ];
             j.spikes = spikes;
-            out.push((spikes[4], spikes[5]));
+            let mut fine = [false; 2];
+            if p.w_fine > 0.0 {
+                let refractory = p.fine_refractory_ms.round() as u32;
+                // The fine units hear last step's ePPC and own-motor spikes.
+                for (side, (eppc, motor)) in [(s[1], s[4]), (s[0], s[5])].into_iter().enumerate() {
+                    fine[side] = j.fine[side].step(w(eppc, p.w_fine) + w(motor, FINE_INHIBITION), refractory);
+                }
+            }
+            let count = |a: bool, b: bool| u32::from(a) + u32::from(b);
+            out.push((count(spikes[4], fine[0]), count(spikes[5], fine[1])));
         }
         out
     }
@@ -232,7 +291,7 @@ mod tests {
         let (theta, target, vel) = ([0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
         let mut e_spikes = 0;
         for _ in 0..300 {
-            e_spikes += net.step(&theta, &target, &vel)[0].0 as u32;
+            e_spikes += net.step(&theta, &target, &vel)[0].0;
         }
         let (f_e, f_f, g) = net.adaptation(0);
         assert!(f_e > 0.1 && f_f == 0.0, "only the extensor side facilitates: {f_e} {f_f}");
@@ -243,11 +302,28 @@ mod tests {
     }
 
     #[test]
+    fn fine_units_step_a_small_error_that_facilitation_cannot() {
+        // 3 mrad: the ePPC fires every few hundred ms, too seldom to
+        // facilitate E.
+        let target = [0.003, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let spikes = |w_fine: f64| {
+            let params = CpuParams { error_gain: 1.1, w_fine, fine_refractory_ms: 50.0, ..CpuParams::paper() };
+            let mut net = CpuNetwork::new(6, crate::run::jaco_setup().coupling, params, Ablation::default());
+            let times: Vec<usize> = (0..3000).filter(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0 > 0).collect();
+            times
+        };
+        assert!(spikes(0.0).is_empty(), "without fine units nothing moves the joint");
+        let fine = spikes(0.4);
+        assert!(fine.len() >= 3, "{fine:?}");
+        assert!(fine.windows(2).all(|w| w[1] - w[0] > 50), "at most one a refractory period: {fine:?}");
+    }
+
+    #[test]
     fn ablations_fix_the_factors() {
         let target = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let count = |ablation| {
             let mut net = jaco(ablation);
-            (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0 as u32).sum::<u32>()
+            (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0).sum::<u32>()
         };
         let full = count(Ablation::default());
         let no_fac = count(Ablation { psi: true, facilitation: true });

@@ -232,7 +232,7 @@ enum Controller {
     Pid,
     /// The joint-space baseline (abr_control's joint controller) on the joint targets.
     PidJoint,
-    /// The paper's floating-point network (Eq. 1–5) on the CPU.
+    /// The paper's floating-point network (Eq. 1–5) on the CPU; on Jaco with fine motor units (ours)
     SnnCpu,
 }
 
