@@ -72,6 +72,11 @@ impl Controllers {
             if let Some((k, v)) = positive.iter().find(|(_, v)| *v <= 0.0) {
                 return Err(format!("{arm}.{k} = {v} must be positive"));
             }
+            let non_negative =
+                [("snn.cpu.w_fine", s.cpu.w_fine), ("snn.cpu.fine_refractory_ms", s.cpu.fine_refractory_ms)];
+            if let Some((k, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
+                return Err(format!("{arm}.{k} = {v} must not be negative"));
+            }
             if let Some(v) = s.chip_angle_step_rad {
                 if v <= 0.0 {
                     return Err(format!("{arm}.snn.chip_angle_step_rad = {v} must be positive"));
@@ -129,6 +134,7 @@ mod tests {
             (set("velocity_window_steps", "0"), "velocity_window_steps = 0 is outside"),
             (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
             (set("chip_angle_step_rad", "0"), "jaco.snn.chip_angle_step_rad = 0 must be positive"),
+            (set("fine_refractory_ms", "-5.0"), "jaco.snn.cpu.fine_refractory_ms = -5 must not be negative"),
             (
                 SHIPPED.replace("[reacher.snn]\n", "[reacher.snn]\nchip_angle_step_rad = 0.01\n"),
                 "reacher.snn.chip_angle_step_rad = 0.01: Reacher's spikes are torque impulses",
