@@ -612,9 +612,9 @@ the chip's are in `compiler/netlists/one_joint.toml` (Jaco's joints) and \
 joint network for both arms). The search is \
 `host experiment tune --arm jaco|reacher [--samples N] [--seed S] \
 [--controllers FILE]`: a seeded (1+1) evolution strategy on log-scaled \
-parameters. For Jaco it covers the joint baseline's gains, the angle step, \
-the chip's bias encoding, the CPU network's gains and weights, and the \
-chip network's PPC and facilitation-leaf decays and its four weights \
+parameters. For Jaco it covers the two angle steps (the CPU network's and \
+the chip's), the chip's bias encoding, the CPU network's gains and weights \
+(its fine units' included), and the chip network's PPC and facilitation-leaf decays and its four weights \
 (each candidate is compiled); for Reacher, the angle step behind the \
 calibration, the CPU network (PSI included), the chip's bias encoding and the \
 chip network's decays and weights, the last two judged on the movement \

@@ -164,6 +164,14 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.velocity_gain", 0.02, 2.0, jaco.snn.cpu.velocity_gain),
             knob!("jaco.snn.cpu.w_motor", 1.0, 20.0, jaco.snn.cpu.w_motor),
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
+            knob!("jaco.snn.cpu.w_fine", 0.2, 2.0, jaco.snn.cpu.w_fine),
+            Knob {
+                name: "jaco.snn.chip_angle_step_rad",
+                lo: 0.0008,
+                hi: 0.003,
+                get: |c| c.ctl.jaco.snn.angle_step(crate::run::ControllerKind::SnnChip),
+                set: |c, v| c.ctl.jaco.snn.chip_angle_step_rad = Some(v),
+            },
         ]
         .into_iter()
         .chain(netlist_knobs!(chip, 4.0))
@@ -355,7 +363,7 @@ pub fn search(
 
 /// Whether a knob belongs to the chip (its network or the chip encoding).
 fn is_chip(k: &Knob) -> bool {
-    NETLIST.iter().any(|(n, _)| *n == k.name) || k.name.contains(".encoding.")
+    NETLIST.iter().any(|(n, _)| *n == k.name) || k.name.contains(".encoding.") || k.name.contains(".chip_")
 }
 
 /// `c` as a controllers.toml, with the searched parameters listed on top
