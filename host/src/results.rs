@@ -631,17 +631,16 @@ search: the fine motor units, the eightfold ePPC gain with an eighth of \
 the weight into the facilitation leaf, and a dPPC → motor weight of 0.2 \
 (compiler/netlists/one_joint.toml says why) were chosen on the suite's \
 tuning split; a `--samples 150 --seed 1` search from there found no \
-better chip values. Three host-side values were then set by hand on a \
-larger draw of the tuning split (three steps per joint, fifteen reaches): \
-Jaco's joint tracking gains went from 2500/100 to 1600/80, because the \
-stiffer tracker passed each spike's step on to the end effector as jerk; \
-and the chip network got its own angle step, 1.6 mrad, because its motor \
-units fire at most 333 times a second, so the step sets its top joint \
-speed (about 0.53 rad/s), and with the CPU network's 1.53 mrad the \
-largest steps were still moving when the 3 s window ended. The CPU \
-network keeps 1.53 mrad, which its Table I rise needs; its fine units \
-(weight 0.4 from the ePPC, 50 ms refractory, the chip's values) were \
-added on the same draw. The starting points came from coarse sweeps over the \
+better chip values. Three more were then set by hand on a larger draw \
+of the tuning split (three steps per joint, fifteen reaches). Jaco's \
+joint tracking gains went from 2500/100 to 1600/80, because the stiffer \
+tracker passed each spike's step on to the end effector as jerk. The chip \
+network got its own angle step, 1.6 mrad: its motor units fire at most \
+333 times a second, so the step sets its top joint speed (about \
+0.53 rad/s), and with the CPU network's 1.53 mrad the largest steps were \
+still moving when the 3 s window ended; the CPU network keeps 1.53 mrad, \
+which its Table I rise needs. And the CPU network got its fine units \
+(weight 0.4 from the ePPC, 50 ms refractory, the chip's values). The starting points came from coarse sweeps over the \
 same code: the angle step and the chip's 2 ms refractory period set the \
 ramp speed; a 1 s ePPC leak removed the chip's dead zone (with 100 ms a bias \
 below 0.01 never fires, and the joints stopped 0.01 rad short) once the \
