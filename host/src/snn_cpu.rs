@@ -4,8 +4,12 @@
 //! - LIF (Eq. 1–2): u(t) = u(t−1)·d_u + Σ w s(t−1) + I; v(t) = v(t−1)·d_v + u(t)
 //!   while v(t−1) < V_th; a neuron whose v(t−1) reached V_th spikes at t and
 //!   is reset to 0.
-//! - Current converters: ePPC⁻ receives a current ∝ θ_d − θ, ePPC⁺ ∝ θ − θ_d
-//!   (exactly one is positive); dPPC⁺ ∝ dθ/dt, dPPC⁻ ∝ −dθ/dt.
+//! - Current converters: ePPC⁻ receives a current ∝ max(0, θ_d − θ), ePPC⁺
+//!   ∝ max(0, θ − θ_d); dPPC⁺ ∝ max(0, dθ/dt), dPPC⁻ ∝ max(0, −dθ/dt). The
+//!   rectification is what a converter's firing rate does; without it the
+//!   silent side of a pair integrates a negative voltage through a long
+//!   movement and, with its 1 s leak, cannot correct an overshoot for
+//!   seconds after the error changes sign.
 //! - Facilitation (Eq. 3): f(t) = min(1, f(t−1)·d_fac + U_fac·s_ePPC(t−1)),
 //!   d_fac = exp(−1 ms / 500 ms), U_fac = 0.005.
 //! - Presynaptic inhibition (Eq. 4): p(t) = p(t−1)·d_PSI + U_PSI·s_PSI(t−1),
@@ -235,10 +239,10 @@ impl CpuNetwork {
                 }
             }
             let spikes = [
-                j.eppc_pos.step(p.error_gain * err),
-                j.eppc_neg.step(-p.error_gain * err),
-                j.dppc_pos.step(p.velocity_gain * vel),
-                j.dppc_neg.step(-p.velocity_gain * vel),
+                j.eppc_pos.step((p.error_gain * err).max(0.0)),
+                j.eppc_neg.step((-p.error_gain * err).max(0.0)),
+                j.dppc_pos.step((p.velocity_gain * vel).max(0.0)),
+                j.dppc_neg.step((-p.velocity_gain * vel).max(0.0)),
                 // E: ePPC⁻ (facilitated, inhibited) and dPPC⁻; F: ePPC⁺ and dPPC⁺.
                 j.e.step(w(s[1], p.w_motor * fac[0] * g) + w(s[3], p.w_brake) + to_e),
                 j.f.step(w(s[0], p.w_motor * fac[1] * g) + w(s[2], p.w_brake) + to_f),
@@ -316,6 +320,22 @@ mod tests {
         let fine = spikes(0.4);
         assert!(fine.len() >= 3, "{fine:?}");
         assert!(fine.windows(2).all(|w| w[1] - w[0] > 50), "at most one a refractory period: {fine:?}");
+    }
+
+    #[test]
+    fn the_silent_side_corrects_an_overshoot_at_once() {
+        // A 1 rad error drives ePPC⁻ for 1.5 s, then the joint is 3 mrad
+        // past the target: ePPC⁺ (silent so far) must move it back through
+        // F's fine unit within its first few hundred ms.
+        let params = CpuParams { error_gain: 1.1, w_fine: 0.4, ..CpuParams::paper() };
+        let mut net = CpuNetwork::new(6, crate::run::jaco_setup().coupling, params, Ablation::default());
+        let far = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for _ in 0..1500 {
+            net.step(&[0.0; 6], &far, &[0.0; 6]);
+        }
+        let past = [-0.003, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let first_f = (0..1000).find(|_| net.step(&[0.0; 6], &past, &[0.0; 6])[0].1 > 0);
+        assert!(first_f.is_some_and(|t| t < 600), "F's first spike after the sign change: {first_f:?}");
     }
 
     #[test]
