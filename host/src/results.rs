@@ -334,7 +334,8 @@ pub fn page(r: &Results, figs: &str) -> String {
          joints end within about one step of their targets instead of several short. Its \
          last step can land up to half a step past the target, so its Table I overshoot \
          (paper: 0 %) is judged at that resolution, one angle step; without the fine units \
-         it was 0.00 %.\n\n| check | measured | bound | | data |\n|---|---|---|---|---|"
+         it was 0.00 %. Its PPCs take rectified currents, max(0, ·) of the error or \
+         velocity, as the chip's biases do.\n\n| check | measured | bound | | data |\n|---|---|---|---|---|"
     );
     for c in &r.checks {
         let _ = writeln!(
@@ -403,7 +404,7 @@ pub fn page(r: &Results, figs: &str) -> String {
         ex::REACHER_TARGET[1]
     );
     smooth_table(w, &r.ablation);
-    let _ = writeln!(w, "\n![ablation]({figs}/ablation.png)\n\n{}\n", ABLATION_NOTES);
+    let _ = writeln!(w, "\n![ablation]({figs}/ablation.png)\n\n{} {}\n", ablation_ranking(&r.ablation), ABLATION_NOTES);
     let _ = writeln!(
         w,
         "## 4. Human-like trajectories on Reacher\n\n\
@@ -568,15 +569,35 @@ torque steps with the target error) that then decays, while the spiking \
 controllers' jerk is spread over the movement. Our SNN peak jerk is lower \
 than PID's by more than the paper's 19 %, but its integrated squared jerk \
 is far higher: every E/F spike steps the commanded angle, and the stiff \
-joint tracking (kp 2500 s⁻²) turns each step into a small jerk pulse. The \
+joint tracking (kp 1600 s⁻², set in host/controllers.toml) turns each step into a small jerk pulse. The \
 paper compares only the peak. The OSC, with the paper's gains and \
 abr_control's per-call integral, is still several centimetres from the \
 point after 3 s (docs/plant.md); it overshoots later, so its final \
 distance here is not its accuracy.";
 
+/// Which of the paper's ablation orderings the rows (full, no PSI, neither)
+/// keep: peak jerk and peak speed rising with each mechanism removed, and
+/// which network LDLJ and SPARC (higher is smoother) rank smoothest.
+fn ablation_ranking(rows: &[SmoothRow]) -> String {
+    let names = ["the full network", "the network without PSI", "the network without either"];
+    let rising = |f: fn(&SmoothRow) -> f64| rows.windows(2).all(|p| f(&p[0]) < f(&p[1]));
+    let holds = |ok: bool| if ok { "holds" } else { "does not hold" };
+    let smoothest = |f: fn(&SmoothRow) -> f64| {
+        let best = (0..rows.len()).max_by(|&a, &b| f(&rows[a]).total_cmp(&f(&rows[b])));
+        best.and_then(|k| names.get(k)).copied().unwrap_or("none")
+    };
+    format!(
+        "**Differences.** The paper's ordering (each mechanism removed raises it) {} for peak jerk \
+         and {} for peak speed; LDLJ ranks {} smoothest and SPARC {}.",
+        holds(rising(|r| r.peak_jerk)),
+        holds(rising(|r| r.peak_speed)),
+        smoothest(|r| r.ldlj),
+        smoothest(|r| r.sparc),
+    )
+}
+
 const ABLATION_NOTES: &str = "\
-**Differences.** The paper's ordering holds for peak jerk and for peak \
-speed, and LDLJ and SPARC rank the full network smoothest. The full \
+The full \
 network's speed is a skewed bell: facilitation makes it rise gradually over \
 about a second, then it falls as the error shrinks. Without PSI it reaches \
 a higher speed and stops later; without facilitation as well it starts at \
@@ -655,4 +676,35 @@ came from weak braking of a torque-driven arm), then ran `--samples 2000 \
 --seed 1` and `--samples 1000 --seed 2`. Both arms' losses include the spiking \
 controllers on the movement suite's tuning split (overshoot, final distance, \
 rest motion and spikes, settling); Jaco's last search was `--samples 300 \
---seed 1` with the joint baseline's gains kept.";
+--seed 1` with the joint baseline's gains kept. Last, the CPU network's PPCs \
+came to take rectified currents, as the chip's biases already were (a \
+converter's rate cannot go below zero; before, the silent side of a pair \
+integrated a negative voltage through a long movement and, with its 1 s \
+leak, could not correct an overshoot for seconds), and Reacher's CPU \
+network was searched again for it (`--samples 2000 --seed 1`); Jaco's kept \
+its values.";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(peak_jerk: f64, peak_speed: f64, ldlj: f64, sparc: f64) -> SmoothRow {
+        SmoothRow {
+            controller: String::new(),
+            peak_jerk,
+            integrated_squared_jerk: 0.0,
+            ldlj,
+            sparc,
+            peak_speed,
+            final_distance_m: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_ablation_ranking_says_what_the_rows_show() {
+        let rows = [row(1.0, 0.1, -10.0, -1.7), row(2.0, 0.3, -11.0, -1.5), row(3.0, 0.2, -12.0, -1.6)];
+        let s = ablation_ranking(&rows);
+        assert!(s.contains("holds for peak jerk and does not hold for peak speed"), "{s}");
+        assert!(s.contains("LDLJ ranks the full network smoothest and SPARC the network without PSI"), "{s}");
+    }
+}
