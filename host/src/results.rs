@@ -477,7 +477,14 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          were never tuned on these movements. The second table holds the \
          spiking controllers to our acceptance bounds for movements they never \
          saw; a FAIL there is a gap we have not closed yet, not a failed run \
-         (the command fails only on the checks at the top of the page).\n"
+         (the command fails only on the checks at the top of the page). No \
+         controller here, the baselines included, reaches the min-jerk R² bound: \
+         the bell is the speed profile of a planned movement, and a feedback loop \
+         driven by a step target peaks early and tails off (a continuous, \
+         critically damped second-order loop scores −0.37 by the same measure). \
+         On Reacher the 2 % settling of the shorter steps is finer than one angle \
+         step (a 0.1 rad step's band is 2 mrad, Reacher's angle step 20 mrad), so a \
+         spiking controller that ends within one step may never enter it.\n"
     );
     let g = |v: f64| if v.is_finite() { format!("{v:.3}") } else { "never".into() };
     for arm in arms {

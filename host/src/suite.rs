@@ -773,6 +773,30 @@ mod tests {
     }
 
     #[test]
+    fn a_feedback_loop_on_a_step_is_no_bell() {
+        // A continuous second-order loop, ẍ = ω²(1 − x) − 2ζωẋ, on a unit
+        // step: its speed peaks early and tails off, so even without spikes
+        // or corrections it scores far below a bell (−0.37 at ζ = 1, 0.19
+        // at ζ = 0.7). The spiking controllers' steps are driven the same way.
+        let dt = 1e-3;
+        let score = |zeta: f64| {
+            let (w, mut x, mut xd) = (8.0, 0.0f64, 0.0f64);
+            let speed: Vec<f64> = (0..8000)
+                .map(|_| {
+                    xd += (w * w * (1.0 - x) - 2.0 * zeta * w * xd) * dt;
+                    x += xd * dt;
+                    xd.abs()
+                })
+                .collect();
+            let r = moving_span(&speed).unwrap();
+            min_jerk_r2(&speed[r], dt)
+        };
+        let (critical, under) = (score(1.0), score(0.7));
+        assert!(critical < -0.3 && critical > -0.45, "{critical}");
+        assert!(under > 0.1 && under < 0.3, "{under}");
+    }
+
+    #[test]
     fn spreads_count_unsettled_runs_as_worst() {
         let s = spread(&[Some(1.0), Some(2.0), None, Some(f64::NAN)], false);
         assert_eq!((s.median, s.worst, s.n), (2.0, f64::INFINITY, 3));
