@@ -158,7 +158,8 @@ pub fn checks(r: &Results) -> Vec<Check> {
                 // The spiking network moves the joint in angle steps, so its
                 // "0 %" is read at that resolution: no more than one step
                 // past the target.
-                let step_pct = 100.0 * r.parameters.jaco.snn.angle_step_rad / ex::TABLE1_STEP_RAD;
+                let cpu = crate::run::ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+                let step_pct = 100.0 * r.parameters.jaco.snn.angle_step(cpu) / ex::TABLE1_STEP_RAD;
                 let (bound, limit) = match name {
                     "snn-cpu" => (format!("0.0 % (to one angle step, {step_pct:.2} %)"), step_pct),
                     _ => ("0.0 % (to 0.05)".to_string(), 0.05),
@@ -192,7 +193,7 @@ pub fn checks(r: &Results) -> Vec<Check> {
         "ablation peak jerk: full < no PSI < no PSI, no facilitation",
         format!("{:.3} < {:.3} < {:.3} m/s³", j[0], j[1], j[2]),
         "strictly increasing",
-        j[0] < j[1] && j[1] < j[2],
+        rises(&r.ablation, |a| a.peak_jerk),
     );
     out
 }
@@ -582,12 +583,17 @@ abr_control's per-call integral, is still several centimetres from the \
 point after 3 s (docs/plant.md); it overshoots later, so its final \
 distance here is not its accuracy.";
 
+/// Whether `f` rises strictly along the ablation's rows (full, no PSI, neither).
+fn rises(rows: &[SmoothRow], f: fn(&SmoothRow) -> f64) -> bool {
+    rows.windows(2).all(|p| f(&p[0]) < f(&p[1]))
+}
+
 /// Which of the paper's ablation orderings the rows (full, no PSI, neither)
 /// keep: peak jerk and peak speed rising with each mechanism removed, and
 /// which network LDLJ and SPARC (higher is smoother) rank smoothest.
 fn ablation_ranking(rows: &[SmoothRow]) -> String {
     let names = ["the full network", "the network without PSI", "the network without either"];
-    let rising = |f: fn(&SmoothRow) -> f64| rows.windows(2).all(|p| f(&p[0]) < f(&p[1]));
+    let rising = |f: fn(&SmoothRow) -> f64| rises(rows, f);
     let holds = |ok: bool| if ok { "holds" } else { "does not hold" };
     let smoothest = |f: fn(&SmoothRow) -> f64| {
         let best = (0..rows.len()).max_by(|&a, &b| f(&rows[a]).total_cmp(&f(&rows[b])));
