@@ -808,6 +808,13 @@ impl Chip {
 
     // ---- host-side access, between steps --------------------------------
 
+    /// Whether `cx` is a compartment of the image whose state this rank
+    /// can read and write (every compartment, unless the board is split
+    /// over ranks).
+    pub fn has_compartment(&self, cx: CxAddr) -> bool {
+        self.locate_read(cx).is_ok()
+    }
+
     /// Compartment `cx`'s current u.
     pub fn u(&self, cx: CxAddr) -> Result<i32, AddrError> {
         let (c, i) = self.locate_read(cx)?;

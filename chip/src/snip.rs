@@ -197,13 +197,6 @@ impl SnipCtx<'_> {
         }
     }
 
-    /// Sends a write to another rank's compartment on with the next step.
-    fn remote(&mut self, c: usize, words: [u32; 4]) {
-        if let Some(d) = self.dist.as_mut().filter(|d| !d.owns(c)) {
-            d.ops.extend(words);
-        }
-    }
-
     /// The step being run.
     pub fn time_step(&self) -> u32 {
         self.time_step
@@ -228,10 +221,27 @@ impl SnipCtx<'_> {
 
     /// Reads and clears a compartment's spike counter, as nengo's I/O SNIP does.
     pub fn take_spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
-        self.counts.api_calls += 1;
-        let (c, i) = self.locate(cx)?;
-        self.remote(c, [crate::distributed::op::COUNT, c as u32, i as u32, 0]);
-        Ok(std::mem::take(&mut self.states.state_mut(c).spike_count[i]))
+        let slot = self.locate(cx)?;
+        let mut count = 0;
+        self.take_spike_counts_at(&[slot], |n| count = n);
+        Ok(count)
+    }
+
+    /// [`SnipCtx::take_spike_count`] of each of `slots` (compartments
+    /// [`SnipCtx::locate`]d on this chip before), in order, into `each`;
+    /// a run of slots on one core finds the core once.
+    fn take_spike_counts_at(&mut self, slots: &[(usize, usize)], mut each: impl FnMut(u32)) {
+        self.counts.api_calls += slots.len() as u32;
+        for run in slots.chunk_by(|a, b| a.0 == b.0) {
+            let c = run[0].0;
+            if let Some(d) = self.dist.as_mut().filter(|d| !d.owns(c)) {
+                d.ops.extend(run.iter().flat_map(|&(_, i)| [crate::distributed::op::COUNT, c as u32, i as u32, 0]));
+            }
+            let counts = &mut self.states.state_mut(c).spike_count;
+            for &(_, i) in run {
+                each(std::mem::take(&mut counts[i]));
+            }
+        }
     }
 
     /// Probes a compartment's current u.
@@ -250,12 +260,28 @@ impl SnipCtx<'_> {
 
     /// Writes a compartment's bias registers; effective from the next step.
     pub fn set_bias(&mut self, cx: CxAddr, mant: BiasMant, exp: BiasExp) -> Result<(), SnipError> {
-        self.counts.api_calls += 1;
-        let (c, i) = self.locate(cx)?;
-        self.states.state_mut(c).set_bias(i, mant.get(), exp.get());
-        let packed = mant.get() as u16 as u32 | (exp.get() as u32) << 16;
-        self.remote(c, [crate::distributed::op::BIAS, c as u32, i as u32, packed]);
+        let slot = self.locate(cx)?;
+        self.set_biases_at(&[slot], std::iter::once((mant, exp)));
         Ok(())
+    }
+
+    /// [`SnipCtx::set_bias`] of each of `slots` (compartments
+    /// [`SnipCtx::locate`]d on this chip before) to the next of `values`;
+    /// a run of slots on one core finds the core once.
+    fn set_biases_at(&mut self, slots: &[(usize, usize)], mut values: impl Iterator<Item = (BiasMant, BiasExp)>) {
+        self.counts.api_calls += slots.len() as u32;
+        for run in slots.chunk_by(|a, b| a.0 == b.0) {
+            let c = run[0].0;
+            let mut remote = self.dist.as_mut().filter(|d| !d.owns(c));
+            let state = self.states.state_mut(c);
+            for (&(_, i), (mant, exp)) in run.iter().zip(values.by_ref()) {
+                state.set_bias(i, mant.get(), exp.get());
+                if let Some(d) = remote.as_mut() {
+                    let packed = mant.get() as u16 as u32 | (exp.get() as u32) << 16;
+                    d.ops.extend([crate::distributed::op::BIAS, c as u32, i as u32, packed]);
+                }
+            }
+        }
     }
 
     /// Takes the oldest message from a host → chip channel.
@@ -386,6 +412,13 @@ pub struct IoSnip {
     msg: Vec<u32>,
     entries: Vec<(CxAddr, BiasMant, BiasExp)>,
     report: Vec<u32>,
+    // Where the last frame's compartments and the spike probes are on this
+    // chip, found once: a controller sends the same ports every frame, and
+    // looking up a hundred addresses a frame cost more than the step. A
+    // SNIP lives as long as its chip, so a location never goes stale.
+    located_cx: Vec<CxAddr>,
+    located: Vec<(usize, usize)>,
+    probes: Option<Vec<(usize, usize)>>,
 }
 
 impl IoSnip {
@@ -438,12 +471,16 @@ impl Snip for IoSnip {
     fn run(&mut self, ctx: &mut SnipCtx<'_>) -> Result<(), SnipError> {
         if self.pending.is_none() && ctx.read_channel_into(Self::BIAS_CHANNEL, &mut self.msg)? {
             let BiasFrame { seq, n_steps } = Self::parse(&self.msg, &mut self.entries)?;
-            for &(cx, _, _) in &self.entries {
-                ctx.locate(cx)?; // all or nothing: check every address first
+            if !self.located_cx.iter().copied().eq(self.entries.iter().map(|e| e.0)) {
+                // All or nothing: every address is found before any bias is set.
+                self.located_cx.clear();
+                self.located.clear();
+                for &(cx, _, _) in &self.entries {
+                    self.located.push(ctx.locate(cx)?);
+                }
+                self.located_cx.extend(self.entries.iter().map(|e| e.0));
             }
-            for &(cx, mant, exp) in &self.entries {
-                ctx.set_bias(cx, mant, exp)?;
-            }
+            ctx.set_biases_at(&self.located, self.entries.iter().map(|&(_, mant, exp)| (mant, exp)));
             self.pending = Some((seq, n_steps));
         }
         if let Some((seq, left)) = self.pending {
@@ -451,17 +488,86 @@ impl Snip for IoSnip {
                 self.pending = Some((seq, left - 1));
             } else {
                 self.pending = None;
-                let probes = ctx.spike_probes().len();
+                if self.probes.is_none() {
+                    let found: Result<Vec<_>, _> = ctx.spike_probes().iter().map(|p| ctx.locate(p.cx)).collect();
+                    self.probes = Some(found?);
+                }
+                let probes = self.probes.as_deref().unwrap_or_default();
                 let out = &mut self.report;
                 out.clear();
-                out.extend([seq, ctx.time_step(), probes as u32]);
-                for k in 0..probes {
-                    let cx = ctx.spike_probes()[k].cx;
-                    out.push(ctx.take_spike_count(cx)?);
-                }
+                out.extend([seq, ctx.time_step(), probes.len() as u32]);
+                ctx.take_spike_counts_at(probes, |n| out.push(n));
                 ctx.write_channel(Self::SPIKE_CHANNEL, out)?;
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{networks, Chip};
+
+    /// The I/O SNIP finds a frame's compartments once and keeps them while
+    /// the frames name the same ones: frames that change their list, repeat
+    /// an address or name one that does not exist must act exactly as the
+    /// same biases written through the chip's own API.
+    #[test]
+    fn io_frames_match_direct_writes_whatever_their_addresses() {
+        let image = networks::board(1, 2, 5);
+        let (ports, probes) = (image.bias_ports.clone(), image.spike_probes.clone());
+        let mut framed = Chip::new(&image, &SnipRegistry::builtin()).unwrap();
+        let mut direct = Chip::new(&image, &SnipRegistry::builtin()).unwrap();
+        let missing = CxAddr::new(0, 5, 3); // the board has cores 0 and 1
+        let frames: [(&[CxAddr], u32); 5] = [
+            (&[ports[0].cx, ports[1].cx, ports[2].cx, ports[3].cx], 30),
+            (&[ports[0].cx, ports[1].cx, ports[2].cx, ports[3].cx], 20),
+            (&[ports[3].cx, ports[1].cx], 40),
+            (&[ports[2].cx, ports[2].cx], 20),
+            (&[ports[2].cx, ports[0].cx, missing], 1),
+        ];
+        let mut spikes = 0;
+        for (seq, &(cxs, steps)) in frames.iter().enumerate() {
+            let mant = |k: usize| 3000 - 700 * ((seq + k) % 3) as i32;
+            let mut msg = vec![seq as u32, steps, cxs.len() as u32];
+            for (k, cx) in cxs.iter().enumerate() {
+                msg.extend([cx.to_word(), mant(k) as u32, 3]);
+            }
+            framed.write_channel(IoSnip::BIAS_CHANNEL, &msg).unwrap();
+            let before: Vec<u32> = probes.iter().map(|p| direct.spike_count(p.cx).unwrap()).collect();
+            let first = framed.step();
+            direct.step().unwrap();
+            if cxs.contains(&missing) {
+                let fault = first.expect_err("a frame naming a missing compartment is refused");
+                assert!(matches!(fault.error, SnipError::NoSuchCompartment(cx) if cx == missing), "{fault:?}");
+                assert_eq!(framed.mgmt_counts().api_calls, 0, "nothing was written");
+                continue;
+            }
+            first.unwrap();
+            assert_eq!(framed.mgmt_counts().api_calls, cxs.len() as u32, "one call per bias");
+            for (k, cx) in cxs.iter().enumerate() {
+                direct.set_bias(*cx, BiasMant::new(mant(k) as i16).unwrap(), BiasExp::new(3).unwrap()).unwrap();
+            }
+            for _ in 1..steps {
+                framed.step().unwrap();
+                direct.step().unwrap();
+            }
+            let report = framed.read_channel(IoSnip::SPIKE_CHANNEL).unwrap().expect("a report");
+            // A probe listed twice reads its count once: the first read clears it.
+            let counts: Vec<u32> = (0..probes.len())
+                .map(|k| match probes[..k].iter().any(|p| p.cx == probes[k].cx) {
+                    true => 0,
+                    false => direct.spike_count(probes[k].cx).unwrap() - before[k],
+                })
+                .collect();
+            assert_eq!(report[..3], [seq as u32, framed.time(), probes.len() as u32]);
+            assert_eq!(report[3..], counts[..], "frame {seq}");
+            spikes += counts.iter().sum::<u32>();
+            for cx in ports.iter().chain(&probes).map(|s| s.cx) {
+                assert_eq!((framed.u(cx), framed.v(cx)), (direct.u(cx), direct.v(cx)), "{cx:?} after frame {seq}");
+            }
+        }
+        assert!(spikes > 0, "the probes spike, so the reports are tested");
     }
 }

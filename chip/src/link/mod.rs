@@ -118,7 +118,7 @@ pub fn serve_frame(
     errors: &mut u32,
     buffers: &mut FrameBuffers,
 ) -> Result<SpikeFrame, LinkError> {
-    let checked = check(frame, |cx| chip.v(cx).is_ok()).and_then(|()| {
+    let checked = check(frame, |cx| chip.has_compartment(cx)).and_then(|()| {
         if frame.len as usize > entries_fit(chip) {
             Err(FrameError::Length(frame.len))
         } else {
