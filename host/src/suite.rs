@@ -577,8 +577,9 @@ pub fn run(
         Arm::Jaco => bench.ctl.jaco.snn,
         Arm::Reacher => bench.ctl.reacher.snn,
     };
+    // Each row's controller is one of those run, so its step is found by name.
     let angle_step_rad = |c: &str| {
-        let kind = CONTROLLERS.iter().copied().find(|k| k.name() == c);
+        let kind = controllers.iter().copied().find(|k| k.name() == c);
         kind.map_or(settings.angle_step_rad, |k| settings.angle_step(k))
     };
     let result = SuiteResult {
