@@ -9,6 +9,7 @@ pub mod config;
 pub mod encode;
 pub mod experiment;
 pub mod metrics;
+pub mod parallel;
 pub mod plots;
 pub mod replay_cli;
 pub mod results;

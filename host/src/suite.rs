@@ -514,26 +514,43 @@ pub fn summarise(rows: &[Row], controllers: &[String]) -> Vec<(String, Vec<(Stri
 type Example = (String, Trajectory);
 
 /// Runs `movements` under each of `controllers` with `run` (the arm's
-/// closed loop), reporting progress through `note`.
-fn run_all<const N: usize>(
+/// closed loop), side by side on the machine's cores, reporting progress
+/// through `note`; the rows come in movement order, controllers in the
+/// order given. The figure's examples are the first movement's runs and
+/// those of the first reaches, up to twice the controllers.
+pub(crate) fn run_all<const N: usize>(
     movements: &[Movement<N>],
     controllers: &[ControllerKind],
     start: [f64; N],
     dt: f64,
-    run: &dyn Fn(ControllerKind, &Schedule<N>, f64) -> Result<Trajectory, HostError>,
+    run: &(dyn Fn(ControllerKind, &Schedule<N>, f64) -> Result<Trajectory, HostError> + Sync),
     note: &mut dyn FnMut(&str),
 ) -> Result<(Vec<Row>, Vec<Example>), HostError> {
-    let (mut rows, mut examples) = (Vec::new(), Vec::new());
+    let mut shown = Vec::with_capacity(movements.len());
     for (i, m) in movements.iter().enumerate() {
-        note(&format!("movement {}/{}: {}", i + 1, movements.len(), m.name));
-        for &c in controllers {
-            let rec = run(c, &vec![(0.0, m.target)], MOVE_S + HOLD_S)?;
-            let spiking = !matches!(c, ControllerKind::Pid | ControllerKind::JointPid);
-            rows.push(row(m, start, &c.name(), &rec, dt, spiking));
-            if i == 0 || m.joint.is_none() && examples.len() < 2 * controllers.len() {
-                examples.push((format!("{} · {}", c.name(), m.name), rec));
-            }
+        let before = shown.iter().filter(|&&s| s).count();
+        shown.push(i == 0 || m.joint.is_none() && before < 2);
+    }
+    let n = controllers.len();
+    let job = |k: usize| -> Result<(Row, Option<Trajectory>), HostError> {
+        let (m, c) = (&movements[k / n], controllers[k % n]);
+        let rec = run(c, &vec![(0.0, m.target)], MOVE_S + HOLD_S)?;
+        let spiking = !matches!(c, ControllerKind::Pid | ControllerKind::JointPid);
+        Ok((row(m, start, &c.name(), &rec, dt, spiking), shown[k / n].then_some(rec)))
+    };
+    let mut finished = 0;
+    let runs = crate::parallel::map_ordered(movements.len() * n, job, |k| {
+        finished += 1;
+        let m = &movements[k / n];
+        note(&format!("run {finished}/{}: {} · {}", movements.len() * n, controllers[k % n].name(), m.name));
+    });
+    let (mut rows, mut examples) = (Vec::new(), Vec::new());
+    for (k, result) in runs.into_iter().enumerate() {
+        let (row, rec) = result?;
+        if let Some(rec) = rec {
+            examples.push((format!("{} · {}", row.controller, movements[k / n].name), rec));
         }
+        rows.push(row);
     }
     Ok((rows, examples))
 }
