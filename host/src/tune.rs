@@ -210,26 +210,19 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 fn suite_loss(b: &Bench, arm: Arm) -> Result<f64, HostError> {
     use crate::suite;
     let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
-    let secs = suite::MOVE_S + suite::HOLD_S;
-    let mut rows = Vec::new();
-    match arm {
+    let quiet = &mut |_: &str| {};
+    let (rows, _) = match arm {
         Arm::Jaco => {
-            for m in suite::jaco_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
-                for kind in kinds {
-                    let rec = b.jaco(kind, &vec![(0.0, m.target)], secs)?;
-                    rows.push(suite::row(&m, plant::arms::JACO_START, &kind.name(), &rec, b.jaco_dt(), true));
-                }
-            }
+            let ms = suite::jaco_movements(suite::Split::Tune, suite::Size::DEFAULT)?;
+            let run = |c, s: &crate::run::Schedule<6>, secs| b.jaco(c, s, secs);
+            suite::run_all(&ms, &kinds, plant::arms::JACO_START, b.jaco_dt(), &run, quiet)?
         }
         Arm::Reacher => {
-            for m in suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)? {
-                for kind in kinds {
-                    let rec = b.reacher(kind, &vec![(0.0, m.target)], secs)?;
-                    rows.push(suite::row(&m, [0.0, 0.0], &kind.name(), &rec, b.reacher_dt(), true));
-                }
-            }
+            let ms = suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)?;
+            let run = |c, s: &crate::run::Schedule<2>, secs| b.reacher(c, s, secs);
+            suite::run_all(&ms, &kinds, [0.0, 0.0], b.reacher_dt(), &run, quiet)?
         }
-    }
+    };
     Ok(rows
         .iter()
         .map(|r| {
