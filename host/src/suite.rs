@@ -78,6 +78,15 @@ pub struct Size {
 impl Size {
     /// The suite's default size: 2 steps per joint, 6 reaches.
     pub const DEFAULT: Size = Size { steps_per_joint: 2, reaches: 6 };
+
+    /// A size within the suite's bounds (at most 20 steps per joint and
+    /// 100 reaches, not both none).
+    pub fn new(steps_per_joint: usize, reaches: usize) -> Result<Size, String> {
+        if steps_per_joint > 20 || reaches > 100 || steps_per_joint + reaches == 0 {
+            return Err("--steps-per-joint must be in 0..=20 and --reaches in 0..=100, not both 0".into());
+        }
+        Ok(Size { steps_per_joint, reaches })
+    }
 }
 
 /// How far inside a joint's range a step target stays, rad.

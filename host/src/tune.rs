@@ -12,6 +12,7 @@ use compiler::netlist::{Dynamics, Network, Node, Weight};
 use crate::config::Controllers;
 use crate::experiment::{self as ex, Bench};
 use crate::run::HostError;
+use crate::suite;
 use crate::targets::unit;
 
 /// Which arm's parameters to search: Jaco's joint baseline gains, host
@@ -207,18 +208,17 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 /// suite's acceptance on `arm`'s *tuning* split (never the held-out one):
 /// overshoot ≤ 2 %, within 5 mm by the end of the movement window, still
 /// and silent in the hold, and settled in the 2 % band soon.
-fn suite_loss(b: &Bench, arm: Arm) -> Result<f64, HostError> {
-    use crate::suite;
+fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> {
     let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
     let quiet = &mut |_: &str| {};
     let (rows, _) = match arm {
         Arm::Jaco => {
-            let ms = suite::jaco_movements(suite::Split::Tune, suite::Size::DEFAULT)?;
+            let ms = suite::jaco_movements(suite::Split::Tune, size)?;
             let run = |c, s: &crate::run::Schedule<6>, secs| b.jaco(c, s, secs);
             suite::run_all(&ms, &kinds, plant::arms::JACO_START, b.jaco_dt(), &run, quiet)?
         }
         Arm::Reacher => {
-            let ms = suite::reacher_movements(suite::Split::Tune, suite::Size::DEFAULT)?;
+            let ms = suite::reacher_movements(suite::Split::Tune, size)?;
             let run = |c, s: &crate::run::Schedule<2>, secs| b.reacher(c, s, secs);
             suite::run_all(&ms, &kinds, [0.0, 0.0], b.reacher_dt(), &run, quiet)?
         }
@@ -237,7 +237,7 @@ fn suite_loss(b: &Bench, arm: Arm) -> Result<f64, HostError> {
 
 /// The loss of a candidate on `nets` (Jaco, Reacher): 0 when every
 /// criterion holds with some margin.
-pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, HostError> {
+pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm, size: suite::Size) -> Result<f64, HostError> {
     let b = bench(c, nets)?;
     match arm {
         Arm::Jaco => {
@@ -273,7 +273,7 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
                 .sum();
             l += 0.002 * hunting as f64;
             // The spiking controllers on the suite's tuning movements.
-            l += suite_loss(&b, arm)?;
+            l += suite_loss(&b, arm, size)?;
             Ok(l)
         }
         Arm::Reacher => {
@@ -296,7 +296,7 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm) -> Result<f64, H
             let (dists, _) = ex::human(&b)?;
             l += 5.0 * dists.iter().map(|d| (d - 0.01).max(0.0)).sum::<f64>();
             // The chip network, on the suite's tuning movements.
-            l += suite_loss(&b, arm)?;
+            l += suite_loss(&b, arm, size)?;
             Ok(l)
         }
     }
@@ -318,6 +318,7 @@ pub fn plateau(speed: &[f64]) -> f64 {
 pub fn search(
     start: Controllers,
     arm: Arm,
+    size: suite::Size,
     samples: usize,
     seed: u64,
     log: &mut dyn FnMut(&str),
@@ -326,7 +327,7 @@ pub fn search(
     let knobs = knobs(arm);
     let mut rng = SplitMix(seed);
     let start = Candidate::new(start, &nets);
-    let (mut best, mut best_loss) = (start, loss(&start, &nets, arm)?);
+    let (mut best, mut best_loss) = (start, loss(&start, &nets, arm, size)?);
     log(&format!("start: loss {best_loss:.4}"));
     let mut step = 0.3;
     // The host's and CPU network's knobs and the chip network's are
@@ -341,7 +342,7 @@ pub fn search(
             let v = ((knob.get)(&best).ln() + step * unit(&mut rng)).exp().clamp(knob.lo, knob.hi);
             (knob.set)(&mut cand, v);
         }
-        let l = loss(&cand, &nets, arm)?;
+        let l = loss(&cand, &nets, arm, size)?;
         if l < best_loss {
             best = cand;
             best_loss = l;
@@ -518,10 +519,11 @@ mod tests {
     fn the_search_is_seeded_and_never_worse_than_its_start() {
         let start = crate::config::shipped();
         let nets = crate::experiment::shipped_networks().unwrap();
-        let run = || search(start, Arm::Reacher, 1, 7, &mut |_| {}).unwrap();
+        let run = || search(start, Arm::Reacher, suite::Size::DEFAULT, 1, 7, &mut |_| {}).unwrap();
         let best = run();
         assert_eq!(best, run(), "same seed, same answer");
         let first = Candidate::new(start, &nets);
-        assert!(loss(&best, &nets, Arm::Reacher).unwrap() <= loss(&first, &nets, Arm::Reacher).unwrap());
+        let size = suite::Size::DEFAULT;
+        assert!(loss(&best, &nets, Arm::Reacher, size).unwrap() <= loss(&first, &nets, Arm::Reacher, size).unwrap());
     }
 }

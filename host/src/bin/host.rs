@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use host::run::{metrics, run_schedule, write_outputs, ControllerKind, Schedule};
 
@@ -105,6 +105,23 @@ enum Command {
     },
 }
 
+/// How many movements a suite split draws.
+#[derive(Args)]
+struct SizeArgs {
+    /// Single-joint steps per joint.
+    #[arg(long, default_value_t = host::suite::Size::DEFAULT.steps_per_joint)]
+    steps_per_joint: usize,
+    /// End-effector reaches.
+    #[arg(long, default_value_t = host::suite::Size::DEFAULT.reaches)]
+    reaches: usize,
+}
+
+impl SizeArgs {
+    fn size(&self) -> Result<host::suite::Size> {
+        host::suite::Size::new(self.steps_per_joint, self.reaches).map_err(anyhow::Error::msg)
+    }
+}
+
 #[derive(Subcommand)]
 enum Experiment {
     /// Every experiment of the paper's Results section, and the movement
@@ -146,6 +163,9 @@ enum Experiment {
         /// instead of printing the controllers file.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// The movement suite's tuning split that the loss runs.
+        #[command(flatten)]
+        size: SizeArgs,
     },
     /// The movement suite: seeded single-joint steps (0.05–1.5 rad, both
     /// signs, every joint) and end-effector reaches, each followed by a
@@ -162,12 +182,8 @@ enum Experiment {
         /// Which movements: the tuning set, or the held-out set no search sees.
         #[arg(long, value_enum, default_value_t = SplitName::HeldOut)]
         split: SplitName,
-        /// Single-joint steps per joint.
-        #[arg(long, default_value_t = 2)]
-        steps_per_joint: usize,
-        /// End-effector reaches.
-        #[arg(long, default_value_t = 6)]
-        reaches: usize,
+        #[command(flatten)]
+        size: SizeArgs,
         /// A controllers file in place of the shipped host/controllers.toml.
         #[arg(long = "controllers")]
         controllers_file: Option<PathBuf>,
@@ -467,20 +483,8 @@ fn controllers(path: Option<PathBuf>) -> Result<host::config::Controllers> {
 
 fn experiment(which: Experiment) -> Result<()> {
     match which {
-        Experiment::Suite {
-            arm,
-            controllers: chosen,
-            split,
-            steps_per_joint,
-            reaches,
-            controllers_file,
-            netlist,
-            out,
-            json,
-        } => {
-            if steps_per_joint > 20 || reaches > 100 || steps_per_joint + reaches == 0 {
-                bail!("--steps-per-joint must be in 0..=20 and --reaches in 0..=100, not both 0");
-            }
+        Experiment::Suite { arm, controllers: chosen, split, size, controllers_file, netlist, out, json } => {
+            let size = size.size()?;
             let kinds: Vec<ControllerKind> = if chosen.is_empty() {
                 host::suite::CONTROLLERS.to_vec()
             } else {
@@ -500,7 +504,6 @@ fn experiment(which: Experiment) -> Result<()> {
                 SplitName::Tune => host::suite::Split::Tune,
                 SplitName::HeldOut => host::suite::Split::HeldOut,
             };
-            let size = host::suite::Size { steps_per_joint, reaches };
             let result = host::suite::run(&bench, arm, split, size, &kinds, &out, &mut |m| eprintln!("host: {m}"))?;
             let mut stdout = std::io::stdout().lock();
             if json {
@@ -527,10 +530,11 @@ fn experiment(which: Experiment) -> Result<()> {
             }
             Ok(())
         }
-        Experiment::Tune { arm, samples, seed, controllers: file, out } => {
+        Experiment::Tune { arm, samples, seed, controllers: file, out, size } => {
+            let size = size.size()?;
             let start = controllers(file)?;
             let which = arm.arm();
-            let best = host::tune::search(start, which, samples, seed, &mut |m| eprintln!("host: {m}"))?;
+            let best = host::tune::search(start, which, size, samples, seed, &mut |m| eprintln!("host: {m}"))?;
             match out {
                 None => print!("{}", host::tune::block(&best, which)),
                 Some(dir) => {
