@@ -527,7 +527,7 @@ type Example = (String, Trajectory);
 /// through `note`; the rows come in movement order, controllers in the
 /// order given. The figure's examples are the first movement's runs and
 /// those of the first reaches, up to twice the controllers.
-pub(crate) fn run_all<const N: usize>(
+fn run_all<const N: usize>(
     movements: &[Movement<N>],
     controllers: &[ControllerKind],
     start: [f64; N],
@@ -535,11 +535,14 @@ pub(crate) fn run_all<const N: usize>(
     run: &(dyn Fn(ControllerKind, &Schedule<N>, f64) -> Result<Trajectory, HostError> + Sync),
     note: &mut dyn FnMut(&str),
 ) -> Result<(Vec<Row>, Vec<Example>), HostError> {
-    let mut shown = Vec::with_capacity(movements.len());
-    for (i, m) in movements.iter().enumerate() {
-        let before = shown.iter().filter(|&&s| s).count();
-        shown.push(i == 0 || m.joint.is_none() && before < 2);
-    }
+    let mut kept = 0;
+    let shown: Vec<bool> = (movements.iter().enumerate())
+        .map(|(i, m)| {
+            let show = i == 0 || m.joint.is_none() && kept < 2;
+            kept += usize::from(show);
+            show
+        })
+        .collect();
     let n = controllers.len();
     let job = |k: usize| -> Result<(Row, Option<Trajectory>), HostError> {
         let (m, c) = (&movements[k / n], controllers[k % n]);
@@ -572,6 +575,29 @@ pub const CONTROLLERS: [ControllerKind; 4] = [
     ControllerKind::SnnChip,
 ];
 
+/// The rows (and the figure's example runs) of `arm`'s `split` of `size`
+/// under `controllers`, through the arm's closed loop in `bench`.
+pub(crate) fn run_split(
+    bench: &Bench,
+    arm: Arm,
+    split: Split,
+    size: Size,
+    controllers: &[ControllerKind],
+    note: &mut dyn FnMut(&str),
+) -> Result<(Vec<Row>, Vec<Example>), HostError> {
+    match arm {
+        Arm::Jaco => {
+            let run = |c, s: &Schedule<6>, secs| bench.jaco(c, s, secs);
+            let start = plant::arms::JACO_START;
+            run_all(&jaco_movements(split, size)?, controllers, start, bench.jaco_dt(), &run, note)
+        }
+        Arm::Reacher => {
+            let run = |c, s: &Schedule<2>, secs| bench.reacher(c, s, secs);
+            run_all(&reacher_movements(split, size)?, controllers, [0.0, 0.0], bench.reacher_dt(), &run, note)
+        }
+    }
+}
+
 /// Runs the suite of `arm`'s `split` under `controllers` and writes
 /// OUT/suite.json and OUT/speed_profiles.png.
 pub fn run(
@@ -583,20 +609,10 @@ pub fn run(
     out: &Path,
     note: &mut dyn FnMut(&str),
 ) -> Result<SuiteResult, HostError> {
-    let (rows, examples, name) = match arm {
-        Arm::Jaco => {
-            let ms = jaco_movements(split, size)?;
-            let run = |c, s: &Schedule<6>, secs| bench.jaco(c, s, secs);
-            let dt = plant::arms::jaco2().timestep;
-            let (r, e) = run_all(&ms, controllers, plant::arms::JACO_START, dt, &run, note)?;
-            (r, e, "jaco")
-        }
-        Arm::Reacher => {
-            let ms = reacher_movements(split, size)?;
-            let run = |c, s: &Schedule<2>, secs| bench.reacher(c, s, secs);
-            let (r, e) = run_all(&ms, controllers, [0.0, 0.0], bench.reacher_dt(), &run, note)?;
-            (r, e, "reacher")
-        }
+    let (rows, examples) = run_split(bench, arm, split, size, controllers, note)?;
+    let name = match arm {
+        Arm::Jaco => "jaco",
+        Arm::Reacher => "reacher",
     };
     let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
     let settings = match arm {

@@ -210,19 +210,7 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 /// and silent in the hold, and settled in the 2 % band soon.
 fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> {
     let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
-    let quiet = &mut |_: &str| {};
-    let (rows, _) = match arm {
-        Arm::Jaco => {
-            let ms = suite::jaco_movements(suite::Split::Tune, size)?;
-            let run = |c, s: &crate::run::Schedule<6>, secs| b.jaco(c, s, secs);
-            suite::run_all(&ms, &kinds, plant::arms::JACO_START, b.jaco_dt(), &run, quiet)?
-        }
-        Arm::Reacher => {
-            let ms = suite::reacher_movements(suite::Split::Tune, size)?;
-            let run = |c, s: &crate::run::Schedule<2>, secs| b.reacher(c, s, secs);
-            suite::run_all(&ms, &kinds, [0.0, 0.0], b.reacher_dt(), &run, quiet)?
-        }
-    };
+    let (rows, _) = suite::run_split(b, arm, suite::Split::Tune, size, &kinds, &mut |_| {})?;
     Ok(rows
         .iter()
         .map(|r| {

@@ -163,7 +163,7 @@ enum Experiment {
         /// instead of printing the controllers file.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// The movement suite's tuning split that the loss runs.
+        // The size of the movement suite's tuning split that the loss runs.
         #[command(flatten)]
         size: SizeArgs,
     },
