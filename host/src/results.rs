@@ -645,8 +645,8 @@ the chip's are in `compiler/netlists/one_joint.toml` (Jaco's joints) and \
 `compiler/netlists/reacher_joint.toml` (Reacher's, ours: the paper uses one \
 joint network for both arms). The search is \
 `host experiment tune --arm jaco|reacher [--samples N] [--seed S] \
-[--controllers FILE] [--steps-per-joint K] [--reaches R]`: a seeded (1+1) evolution strategy on log-scaled \
-parameters. For Jaco it covers the two angle steps (the CPU network's and \
+[--controllers FILE] [--steps-per-joint K] [--reaches R]`: a seeded (1+1) \
+evolution strategy on log-scaled parameters. For Jaco it covers the two angle steps (the CPU network's and \
 the chip's), the chip's bias encoding, the CPU network's gains and weights \
 (its fine units' included), and the chip network's PPC and facilitation-leaf decays and its four weights \
 (each candidate is compiled); for Reacher, the angle step behind the \

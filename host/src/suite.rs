@@ -610,15 +610,11 @@ pub fn run(
     note: &mut dyn FnMut(&str),
 ) -> Result<SuiteResult, HostError> {
     let (rows, examples) = run_split(bench, arm, split, size, controllers, note)?;
-    let name = match arm {
-        Arm::Jaco => "jaco",
-        Arm::Reacher => "reacher",
+    let (name, settings) = match arm {
+        Arm::Jaco => ("jaco", bench.ctl.jaco.snn),
+        Arm::Reacher => ("reacher", bench.ctl.reacher.snn),
     };
     let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
-    let settings = match arm {
-        Arm::Jaco => bench.ctl.jaco.snn,
-        Arm::Reacher => bench.ctl.reacher.snn,
-    };
     // Each row's controller is one of those run, so its step is found by name.
     let angle_step_rad = |c: &str| {
         let kind = controllers.iter().copied().find(|k| k.name() == c);
