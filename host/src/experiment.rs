@@ -240,7 +240,7 @@ pub fn smoothness(b: &Bench) -> Result<Vec<(SmoothRow, Trajectory)>, HostError> 
 /// Experiment 3: Reacher's movement to [`REACHER_TARGET`] under the CPU
 /// network, full, without PSI, and without PSI and facilitation.
 pub fn ablation(b: &Bench) -> Result<Vec<(SmoothRow, Trajectory)>, HostError> {
-    let schedule = vec![(0.0, crate::targets::reacher_ik(REACHER_TARGET)?)];
+    let schedule = vec![(0.0, crate::targets::reacher_ik(REACHER_TARGET, [0.0, 0.0])?)];
     [Ablation::default(), Ablation { psi: true, facilitation: false }, Ablation { psi: true, facilitation: true }]
         .iter()
         .map(|&a| {
@@ -261,8 +261,7 @@ pub fn human_points() -> Vec<[f64; 3]> {
 /// CPU network; returns the run and each target's distance at the end of its interval.
 pub fn human(b: &Bench) -> Result<(Vec<f64>, Trajectory), HostError> {
     let points = human_points();
-    let schedule =
-        crate::targets::through_ik(&points, HUMAN_INTERVAL_S, [0.0, 0.0], |x, _| crate::targets::reacher_ik(x))?;
+    let schedule = crate::targets::through_ik(&points, HUMAN_INTERVAL_S, [0.0, 0.0], crate::targets::reacher_ik)?;
     let secs = HUMAN_INTERVAL_S * points.len() as f64;
     let rec = b.reacher(ControllerKind::SnnCpu(Ablation::default()), &schedule, secs)?;
     Ok((

@@ -142,7 +142,7 @@ pub fn reacher_movements(split: Split, size: Size) -> Result<Vec<Movement<2>>, H
     let mut rng = SplitMix(split.seed());
     let mut out = steps(&mut rng, &plant::arms::reacher(), [0.0, 0.0], size.steps_per_joint);
     for k in 0..size.reaches {
-        let target = reacher_ik(reacher_random_point(&mut rng))?;
+        let target = reacher_ik(reacher_random_point(&mut rng), [0.0, 0.0])?;
         out.push(Movement { name: format!("reach {}", k + 1), joint: None, target });
     }
     Ok(out)

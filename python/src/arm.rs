@@ -166,7 +166,7 @@ pub fn run<'py>(
         Arm::Reacher => {
             let goal = match (&targets, &ee_target) {
                 (Some(t), _) => joints::<2>(t)?,
-                (_, Some(x)) => host::targets::reacher_ik(ee_point(x)?).map_err(host_err)?,
+                (_, Some(x)) => host::targets::reacher_ik(ee_point(x)?, [0.0, 0.0]).map_err(host_err)?,
                 _ => [0.5, 0.0],
             };
             let rec = py.detach(|| bench.reacher(kind, &vec![(0.0, goal)], seconds)).map_err(host_err)?;

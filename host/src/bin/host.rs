@@ -340,7 +340,7 @@ fn run(cli: Cli) -> Result<()> {
                 ..host::run::reacher_setup(host::run::calibrate_reacher(ctl.reacher.snn.angle_step_rad))
             };
             let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
-            let ik = |x, _from| host::targets::reacher_ik(x);
+            let ik = host::targets::reacher_ik;
             let schedule = schedule(start, first, &targets, ik, host::targets::reacher_random_point)?;
             run_arm(&setup, start, &schedule, &run)
         }
