@@ -471,8 +471,8 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
     let _ = writeln!(
         w,
         "## 7. Held-out movements (ours, not the paper's)\n\n\
-         `host experiment suite`'s held-out split: seeded single-joint steps of \
-         0.05–1.5 rad on every joint and IK reaches, each followed by a 5 s hold, \
+         `host experiment suite`'s held-out split: {k} seeded single-joint steps of \
+         0.05–1.5 rad on every joint and {r} IK reaches, each followed by a 5 s hold, \
          under every controller on the same window (docs/suite.md defines the \
          metrics). Each cell is median / worst over the split; the parameters \
          were never tuned on these movements. The second table holds the \
@@ -485,7 +485,9 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          critically damped second-order loop scores −0.37 by the same measure). \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, Reacher's angle step 20 mrad), so a \
-         spiking controller that ends within one step may never enter it.\n"
+         spiking controller that ends within one step may never enter it.\n",
+        k = suite::Size::DEFAULT.steps_per_joint,
+        r = suite::Size::DEFAULT.reaches,
     );
     let g = |v: f64| if v.is_finite() { format!("{v:.3}") } else { "never".into() };
     for arm in arms {

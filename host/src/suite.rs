@@ -76,8 +76,15 @@ pub struct Size {
 }
 
 impl Size {
-    /// The suite's default size: 2 steps per joint, 6 reaches.
-    pub const DEFAULT: Size = Size { steps_per_joint: 2, reaches: 6 };
+    /// The suite's default size, the results page's: 4 steps per joint (two
+    /// of each sign) and 20 reaches, so that one reach missed is the 5 % the
+    /// reach criterion allows.
+    pub const DEFAULT: Size = Size { steps_per_joint: 4, reaches: 20 };
+
+    /// A search's default: 2 steps per joint and 6 reaches, because it runs
+    /// the split once per candidate (the shipped parameters were searched
+    /// on it).
+    pub const SEARCH: Size = Size { steps_per_joint: 2, reaches: 6 };
 
     /// A size within the suite's bounds (at most 20 steps per joint and
     /// 100 reaches, not both none).

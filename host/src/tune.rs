@@ -507,11 +507,11 @@ mod tests {
     fn the_search_is_seeded_and_never_worse_than_its_start() {
         let start = crate::config::shipped();
         let nets = crate::experiment::shipped_networks().unwrap();
-        let run = || search(start, Arm::Reacher, suite::Size::DEFAULT, 1, 7, &mut |_| {}).unwrap();
+        let run = || search(start, Arm::Reacher, suite::Size::SEARCH, 1, 7, &mut |_| {}).unwrap();
         let best = run();
         assert_eq!(best, run(), "same seed, same answer");
         let first = Candidate::new(start, &nets);
-        let size = suite::Size::DEFAULT;
+        let size = suite::Size::SEARCH;
         assert!(loss(&best, &nets, Arm::Reacher, size).unwrap() <= loss(&first, &nets, Arm::Reacher, size).unwrap());
     }
 }

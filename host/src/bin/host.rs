@@ -108,17 +108,19 @@ enum Command {
 /// How many movements a suite split draws.
 #[derive(Args)]
 struct SizeArgs {
-    /// Single-joint steps per joint.
-    #[arg(long, default_value_t = host::suite::Size::DEFAULT.steps_per_joint)]
-    steps_per_joint: usize,
-    /// End-effector reaches.
-    #[arg(long, default_value_t = host::suite::Size::DEFAULT.reaches)]
-    reaches: usize,
+    /// Single-joint steps per joint [default: 4 for the suite, 2 for a search]
+    #[arg(long)]
+    steps_per_joint: Option<usize>,
+    /// End-effector reaches [default: 20 for the suite, 6 for a search]
+    #[arg(long)]
+    reaches: Option<usize>,
 }
 
 impl SizeArgs {
-    fn size(&self) -> Result<host::suite::Size> {
-        host::suite::Size::new(self.steps_per_joint, self.reaches).map_err(anyhow::Error::msg)
+    /// The size asked for, `default`'s where not given.
+    fn size(&self, default: host::suite::Size) -> Result<host::suite::Size> {
+        let (k, r) = (self.steps_per_joint.unwrap_or(default.steps_per_joint), self.reaches.unwrap_or(default.reaches));
+        host::suite::Size::new(k, r).map_err(anyhow::Error::msg)
     }
 }
 
@@ -484,7 +486,7 @@ fn controllers(path: Option<PathBuf>) -> Result<host::config::Controllers> {
 fn experiment(which: Experiment) -> Result<()> {
     match which {
         Experiment::Suite { arm, controllers: chosen, split, size, controllers_file, netlist, out, json } => {
-            let size = size.size()?;
+            let size = size.size(host::suite::Size::DEFAULT)?;
             let kinds: Vec<ControllerKind> = if chosen.is_empty() {
                 host::suite::CONTROLLERS.to_vec()
             } else {
@@ -531,7 +533,7 @@ fn experiment(which: Experiment) -> Result<()> {
             Ok(())
         }
         Experiment::Tune { arm, samples, seed, controllers: file, out, size } => {
-            let size = size.size()?;
+            let size = size.size(host::suite::Size::SEARCH)?;
             let start = controllers(file)?;
             let which = arm.arm();
             let best = host::tune::search(start, which, size, samples, seed, &mut |m| eprintln!("host: {m}"))?;
