@@ -25,6 +25,7 @@ import numpy as np
 import chipemu
 
 STEPS_PER_FRAME = 20  # chip steps of 1 ms per 20 ms environment step
+CALIBRATION_STEP_S = 0.01  # the calibrated torque acts over one 10 ms plant step
 LINKS = (0.1, 0.11)  # Reacher's link lengths, m
 
 
@@ -63,7 +64,7 @@ def main():
     image = chipemu.shipped("reacher")
     scale = image.report()["scale"]
     enc = chipemu.controllers()["reacher"]["snn"]["encoding"]
-    per_spike = chipemu.reacher_torque_per_spike()  # N·m over 1 ms
+    per_spike = chipemu.reacher_torque_per_spike()  # N·m over one 10 ms plant step
     env = gym.make("Reacher-v5")
     gear = env.unwrapped.model.actuator_gear[:, 0]
     with tempfile.TemporaryDirectory() as d:
@@ -94,7 +95,7 @@ def main():
                 frames.append(time.perf_counter() - t)
                 spikes = dict(zip(probes, counts))
                 torque = np.array([(int(spikes[f"{n}.e"]) - int(spikes[f"{n}.f"])) * per_spike[j]
-                                   for j, n in enumerate(("shoulder", "elbow"))]) * 1e-3 / env.unwrapped.dt
+                                   for j, n in enumerate(("shoulder", "elbow"))]) * CALIBRATION_STEP_S / env.unwrapped.dt
                 obs, _, _, _, _ = env.step(np.clip(torque / gear, -1, 1))
                 dist.append(float(np.linalg.norm(obs[8:10])))
             print(f"episode {ep}: distance to target {100 * dist[0]:.1f} cm → {100 * dist[-1]:.2f} cm after {a.seconds} s")

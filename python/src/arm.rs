@@ -241,7 +241,7 @@ pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Boun
     to_py(py, &load_controllers(path)?)
 }
 
-/// Reacher's torque impulse per E/F spike, N·m over one 1 ms plant step,
+/// Reacher's torque impulse per E/F spike, N·m over one 10 ms plant step,
 /// per joint: the paper's calibration, as `host run --arm reacher` uses it
 /// (for the shipped angle step, or `angle_step_rad`).
 #[pyfunction]
