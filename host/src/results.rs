@@ -485,7 +485,13 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          critically damped second-order loop scores −0.37 by the same measure). \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, Reacher's angle step 20 mrad), so a \
-         spiking controller that ends within one step may never enter it.\n",
+         spiking controller that ends within one step may never enter it. \
+         Reacher's holds fail for a reason of the arm: each motor spike is the \
+         paper's calibrated torque impulse, which sets a joint moving at about \
+         0.02 rad/s, and the joint coasts the angle step out over about a second \
+         (its armature over its damping). The last corrections of a movement \
+         therefore still move the end effector during the hold, by up to 4 mm a \
+         spike, where Jaco's tracked angle increments stop at once.\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
     );
