@@ -11,6 +11,9 @@ const SHIPPED: &str = include_str!("../controllers.toml");
 pub const MAX_MAGNITUDE: f64 = 1e6;
 /// The longest velocity window, steps.
 pub const MAX_WINDOW: usize = 10_000;
+/// The longest twitch, ms: a brake later than this would act on a joint
+/// that has long stopped on its own damping.
+pub const MAX_TWITCH_MS: f64 = 1000.0;
 
 /// One arm's controller parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -72,8 +75,11 @@ impl Controllers {
             if let Some((k, v)) = positive.iter().find(|(_, v)| *v <= 0.0) {
                 return Err(format!("{arm}.{k} = {v} must be positive"));
             }
-            let non_negative =
-                [("snn.cpu.w_fine", s.cpu.w_fine), ("snn.cpu.fine_refractory_ms", s.cpu.fine_refractory_ms)];
+            let non_negative = [
+                ("snn.cpu.w_fine", s.cpu.w_fine),
+                ("snn.cpu.fine_refractory_ms", s.cpu.fine_refractory_ms),
+                ("snn.cpu.error_deadband_rad", s.cpu.error_deadband_rad),
+            ];
             if let Some((k, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
                 return Err(format!("{arm}.{k} = {v} must not be negative"));
             }
@@ -81,11 +87,16 @@ impl Controllers {
                 if v <= 0.0 {
                     return Err(format!("{arm}.snn.chip_angle_step_rad = {v} must be positive"));
                 }
-                if arm == "reacher" {
+            }
+            for (key, value) in [("twitch_ms", s.twitch_ms), ("chip_twitch_ms", s.chip_twitch_ms)] {
+                let Some(v) = value else { continue };
+                if arm == "jaco" {
                     return Err(format!(
-                        "reacher.snn.chip_angle_step_rad = {v}: Reacher's spikes are torque impulses \
-                         calibrated from angle_step_rad, shared by both networks; leave it out"
+                        "jaco.snn.{key} = {v}: Jaco's spikes are angle increments, not torque; leave it out"
                     ));
+                }
+                if !(0.0..=MAX_TWITCH_MS).contains(&v) {
+                    return Err(format!("{arm}.snn.{key} = {v} is outside 0..={MAX_TWITCH_MS}"));
                 }
             }
             if !(1..=MAX_WINDOW).contains(&s.velocity_window_steps) {
@@ -135,9 +146,14 @@ mod tests {
             (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
             (set("chip_angle_step_rad", "0"), "jaco.snn.chip_angle_step_rad = 0 must be positive"),
             (set("fine_refractory_ms", "-5.0"), "jaco.snn.cpu.fine_refractory_ms = -5 must not be negative"),
+            (set("error_deadband_rad", "-0.001"), "reacher.snn.cpu.error_deadband_rad = -0.001 must not be negative"),
             (
-                SHIPPED.replace("[reacher.snn]\n", "[reacher.snn]\nchip_angle_step_rad = 0.01\n"),
-                "reacher.snn.chip_angle_step_rad = 0.01: Reacher's spikes are torque impulses",
+                SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\ntwitch_ms = 100\n"),
+                "jaco.snn.twitch_ms = 100: Jaco's spikes are angle increments",
+            ),
+            (
+                SHIPPED.replace("\ntwitch_ms = 100.0\n", "\ntwitch_ms = 5000\n"),
+                "reacher.snn.twitch_ms = 5000 is outside 0..=1000",
             ),
         ] {
             let e = Controllers::parse(&bad, "x.toml").unwrap_err();

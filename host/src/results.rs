@@ -484,14 +484,18 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          driven by a step target peaks early and tails off (a continuous, \
          critically damped second-order loop scores −0.37 by the same measure). \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
-         step (a 0.1 rad step's band is 2 mrad, Reacher's angle step 20 mrad), so a \
+         step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 20 mrad), so a \
          spiking controller that ends within one step may never enter it. \
-         Reacher's holds fail for a reason of the arm: each motor spike is the \
-         paper's calibrated torque impulse, which sets a joint moving at about \
-         0.02 rad/s, and the joint coasts the angle step out over about a second \
-         (its armature over its damping). The last corrections of a movement \
-         therefore still move the end effector during the hold, by up to 4 mm a \
-         spike, where Jaco's tracked angle increments stop at once.\n",
+         Reacher's chip network fails its holds for a reason of the arm: each of \
+         its motor spikes is the paper's calibrated torque impulse, which sets a \
+         joint moving at about 0.02 rad/s, and the joint coasts the angle step \
+         out over about a second (its armature over its damping), so the last \
+         corrections of a movement still move the end effector during the hold, \
+         by up to 4 mm a spike. Reacher's CPU network drives the arm with \
+         twitches instead (ours): each spike moves its joint one angle step in \
+         100 ms and stops it, so the arm is still once the network is; the \
+         price is a movement less smoothed by the arm's inertia, with a higher \
+         peak jerk and a flatter speed profile.\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
     );
@@ -619,23 +623,25 @@ fn ablation_ranking(rows: &[SmoothRow]) -> String {
 
 const ABLATION_NOTES: &str = "\
 The full \
-network's speed is a skewed bell: facilitation makes it rise gradually over \
-about a second, then it falls as the error shrinks. Without PSI it reaches \
-a higher speed and stops later; without facilitation as well it starts at \
-once, overshoots, and needs corrective movements (the later speed peaks). \
+network's speed rises over about 0.3 s as facilitation builds up, holds a \
+plateau (the motor units' rate) and falls as the error shrinks; it stops \
+at about 1.2 s. Without PSI it rises faster; without facilitation as well \
+it starts at once, overshoots, and keeps correcting around the target for \
+the rest of the run (the later speed peaks). \
 One parameter departs from the paper: U_PSI. With the paper's 0.005 the PSI \
 neuron, firing at most every other step, keeps g above about 0.87 and PSI \
 changes almost nothing; the search raised U_PSI about fivefold (see the \
-parameters in results.json). Reacher's speed plateaus less than Jaco's \
-because its 1 s joint time constant (armature 1, damping 1) integrates the \
-torque impulses.";
+parameters in results.json). Each of the CPU network's spikes here is a \
+twitch (ours): the joint moves one angle step in 100 ms at a constant speed \
+and stops. The paper's torque impulse instead coasts out over the joint's \
+1 s time constant (armature 1, damping 1); that smoothed the speed into a \
+bell, but kept the arm moving for seconds after the network had stopped.";
 
 const HUMAN_NOTES: &str = "\
 **Differences.** The paper shows slightly curved, sigmoidal paths with \
-points dense near the targets; ours show the same gradual stops. Targets \
-that need a long elbow swing are not quite reached within their interval \
-(the largest distances above); the next target then starts from \
-mid-movement, as the paper's protocol allows.";
+points dense near the targets; ours show the same gradual stops, and every \
+target is reached within its interval. Had one not been, the next would \
+start from mid-movement, as the paper's protocol allows.";
 
 const MULTI_NOTES: &str = "\
 **Differences.** The chip runs no PSI (as in the paper's deployment), so \
@@ -703,7 +709,14 @@ converter's rate cannot go below zero; before, the silent side of a pair \
 integrated a negative voltage through a long movement and, with its 1 s \
 leak, could not correct an overshoot for seconds), and Reacher's CPU \
 network was searched again for it (`--samples 2000 --seed 1`); Jaco's kept \
-its values.";
+its values. Then Reacher's CPU network moved from the paper's impulses to \
+twitches (ours, above) with an angle step of its own and an error deadband \
+of about half a step (where one more step would leave the joint further \
+from its target); its values come from two searches from a hand start \
+(host/controllers.toml gives both), of which only the CPU network's values \
+were kept, so that the chip network, its encoding and its 20 mrad impulse \
+are as before. A 200 ms twitch, searched the same way, was smoother but \
+overshot 5.6 % on the tuning movements.";
 
 #[cfg(test)]
 mod tests {

@@ -89,11 +89,19 @@ pub struct SnnSettings {
     /// its calibrated torque impulse moves).
     pub angle_step_rad: f64,
     /// The chip network's angle per motor spike where it differs from
-    /// `angle_step_rad`, the CPU network's (angle-driven arms only).
+    /// `angle_step_rad`, the CPU network's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chip_angle_step_rad: Option<f64>,
     /// Window of the dθ/dt estimate, steps.
     pub velocity_window_steps: usize,
+    /// Torque-driven arms: ms from a spike's push to its brake in the CPU
+    /// network's actuation (0 or absent: the paper's bare impulse; see
+    /// [`Twitch`]; ours).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twitch_ms: Option<f64>,
+    /// The chip network's twitch where it differs from `twitch_ms`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chip_twitch_ms: Option<f64>,
     /// Joint-space tracking gains of the commanded angles.
     pub joint_kp: f64,
     /// Joint-space damping gain.
@@ -202,14 +210,44 @@ fn target_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> [f64; N] {
 }
 
 /// How motor spikes move an arm (paper §II-C).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Actuation<const N: usize> {
     /// Each E/F spike moves the joint's commanded angle by the settings'
     /// angle step; a joint-space controller tracks the commanded angles (Jaco).
     Angle,
-    /// Each E/F spike is a torque impulse of this size per joint, N·m over
-    /// one plant step, calibrated to move the joint by the angle step (Reacher).
-    Torque(#[serde(with = "serde_arrays")] [f64; N]),
+    /// Each E/F spike is a twitch of torque, calibrated to move the joint
+    /// by the angle step: the CPU network's and the chip network's (Reacher).
+    Torque {
+        /// The twitch of `snn-cpu`'s spikes.
+        cpu: Twitch<N>,
+        /// The twitch of `snn-chip`'s spikes.
+        chip: Twitch<N>,
+    },
+}
+
+impl<const N: usize> Actuation<N> {
+    /// The twitch of `controller`'s spikes on a torque-driven arm.
+    pub fn twitch(&self, controller: ControllerKind) -> Option<&Twitch<N>> {
+        match (self, controller) {
+            (Actuation::Torque { chip, .. }, ControllerKind::SnnChip) => Some(chip),
+            (Actuation::Torque { cpu, .. }, _) => Some(cpu),
+            (Actuation::Angle, _) => None,
+        }
+    }
+}
+
+/// What one E/F spike does to a torque-driven joint: a torque over the
+/// plant steps from the spike's on. The paper's is one step's impulse, after
+/// which the joint coasts the angle step out on the plant's damping alone
+/// (Reacher's takes seconds, so a spike late in a movement still moves the
+/// arm in the hold). A twitch of T steps (ours) instead moves the joint at
+/// a constant speed for T and stops it there, one angle step on: a push,
+/// the torque that holds the speed against the damping, and a brake.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Twitch<const N: usize> {
+    /// Per plant step from the spike's, the torque of a spike of each
+    /// joint on that joint, N·m.
+    pub profile_nm: Vec<[f64; N]>,
 }
 
 pub(crate) mod serde_arrays {
@@ -263,37 +301,80 @@ pub fn jaco_setup() -> ArmSetup<6> {
     }
 }
 
-/// Reacher: the shoulder leads the elbow; torque increments of `per_spike_nm`;
-/// ten SNN steps per 10 ms plant step (paper NOTES); the OSC controls x, y.
-pub fn reacher_setup(per_spike_nm: [f64; 2]) -> ArmSetup<2> {
+/// Reacher: the shoulder leads the elbow; each spike a twitch of
+/// `actuation`; ten SNN steps per 10 ms plant step (paper NOTES); the OSC
+/// controls x, y.
+pub fn reacher_setup(actuation: Actuation<2>) -> ArmSetup<2> {
     ArmSetup {
         arm: arms::reacher(),
         name: "reacher",
         coupling: vec![(0, 1)],
         osc: OscConfig { ctrlr_dof: [true, true, false, false, false, false], ..OscConfig::paper() },
         tuning: crate::config::shipped().reacher,
-        actuation: Actuation::Torque(per_spike_nm),
+        actuation,
         snn_steps_per_plant_step: 10,
     }
 }
 
-/// The paper's Reacher calibration: per joint, the torque impulse (held for
-/// one plant step from rest) after which the arm comes to rest `step_rad`
-/// further on, found by bisection on the real plant.
-pub fn calibrate_reacher(step_rad: f64) -> [f64; 2] {
+/// Reacher's actuation for `snn`'s angle step and twitches, calibrated.
+pub fn reacher_actuation(snn: &SnnSettings) -> Actuation<2> {
+    let cpu = (snn.angle_step(ControllerKind::SnnCpu(Default::default())), snn.twitch_ms.unwrap_or(0.0));
+    let chip = (snn.angle_step(ControllerKind::SnnChip), snn.chip_twitch_ms.unwrap_or(cpu.1));
+    let cpu_twitch = calibrate_reacher(cpu.0, cpu.1);
+    let chip_twitch = if chip == cpu { cpu_twitch.clone() } else { calibrate_reacher(chip.0, chip.1) };
+    Actuation::Torque { cpu: cpu_twitch, chip: chip_twitch }
+}
+
+/// The paper's Reacher calibration, per joint, from rest at q = 0 on the
+/// real plant: the torque after which the arm comes to rest `step_rad`
+/// further on, found by bisection. With `twitch_ms` 0 it is one plant
+/// step's impulse; otherwise a profile over `twitch_ms` (rounded to plant
+/// steps, at least two) whose every step's torque is solved so that the
+/// joint keeps a constant speed and stops at the end (the plant is linear
+/// in the torque over one step), scaled by the bisection.
+pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
     let arm = arms::reacher();
-    let moved = |joint: usize, tau: f64| {
+    let steps = (twitch_ms * 1e-3 / arm.timestep).round() as usize;
+    let shape: Vec<[f64; 2]> = if twitch_ms <= 0.0 {
+        vec![[1.0; 2]]
+    } else {
+        let n = steps.max(2);
+        // The speed after each step: constant, then none after the last
+        // (1 mrad in all here, small enough that no torque is clipped).
+        let speed = |k: usize| if k < n { 1e-3 / ((n - 1) as f64 * arm.timestep) } else { 0.0 };
+        let per_joint: [Vec<f64>; 2] = std::array::from_fn(|joint| {
+            let mut s = State::at_rest(SVector::from([0.0, 0.0]));
+            (1..=n)
+                .map(|k| {
+                    let speed_after = |tau: f64| {
+                        let (mut t, mut u) = (s, SVector::<f64, 2>::zeros());
+                        u[joint] = tau;
+                        arm.step(&mut t, &u);
+                        t.qd[joint]
+                    };
+                    let (v0, v1) = (speed_after(0.0), speed_after(1.0));
+                    let tau = (speed(k) - v0) / (v1 - v0);
+                    let mut u = SVector::<f64, 2>::zeros();
+                    u[joint] = tau;
+                    arm.step(&mut s, &u);
+                    tau
+                })
+                .collect()
+        });
+        (0..n).map(|k| [per_joint[0][k], per_joint[1][k]]).collect()
+    };
+    // Joint `joint` 5 s after a spike whose profile is `shape` scaled by `scale`.
+    let moved = |joint: usize, scale: f64| {
         let mut s = State::at_rest(SVector::from([0.0, 0.0]));
-        let mut u = SVector::<f64, 2>::zeros();
-        u[joint] = tau;
-        arm.step(&mut s, &u);
-        for _ in 0..500 {
-            arm.step(&mut s, &SVector::zeros());
+        for k in 0..shape.len() + 500 {
+            let mut u = SVector::<f64, 2>::zeros();
+            u[joint] = shape.get(k).map_or(0.0, |p| scale * p[joint]);
+            arm.step(&mut s, &u);
         }
         s.q[joint]
     };
-    std::array::from_fn(|joint| {
-        let (mut lo, mut hi) = (0.0, 200.0);
+    let scale: [f64; 2] = std::array::from_fn(|joint| {
+        let (mut lo, mut hi) = (0.0, 200.0 / shape[0][joint].abs().max(1e-9));
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
             if moved(joint, mid) < step_rad {
@@ -303,7 +384,8 @@ pub fn calibrate_reacher(step_rad: f64) -> [f64; 2] {
             }
         }
         0.5 * (lo + hi)
-    })
+    });
+    Twitch { profile_nm: shape.iter().map(|p| [scale[0] * p[0], scale[1] * p[1]]).collect() }
 }
 
 /// A closed-loop Jaco2 run from `start` towards joint targets `target`.
@@ -449,12 +531,17 @@ pub fn run_schedule<const N: usize>(
         }
     };
     record(&mut rec, &s, &cmd);
+    // Torque-driven: the brakes of the last `brake_after` steps' spikes, due in turn.
+    let twitch = setup.actuation.twitch(controller);
+    // Torque-driven: the torque of the twitches in flight, this step's first.
+    let mut torque: std::collections::VecDeque<SVector<f64, N>> =
+        (0..twitch.as_ref().map_or(0, |t| t.profile_nm.len())).map(|_| SVector::zeros()).collect();
     for step in 0..steps {
         let goal = goal_at(s.t);
         let vel: Vec<f64> = (0..N).map(|j| windows[j].push(s.q[j])).collect();
         let counts = motor(step, &s.q, &goal, &vel, &mut rec)?;
-        let u = match setup.actuation {
-            Actuation::Angle => {
+        let u = match twitch {
+            None => {
                 for (j, &(e, f)) in counts.iter().enumerate() {
                     cmd[j] += step_rad * (e as f64 - f as f64);
                 }
@@ -462,13 +549,19 @@ pub fn run_schedule<const N: usize>(
                 // step-wise command would put a jerk spike on every spike.
                 joint_control(arm, &s.q, &s.qd, &cmd, &SVector::zeros(), cfg.joint_kp, cfg.joint_kv)
             }
-            Actuation::Torque(per_spike) => {
-                SVector::<f64, N>::from_fn(|j, _| per_spike[j] * (counts[j].0 as f64 - counts[j].1 as f64))
+            Some(twitch) => {
+                let net = |j: usize| counts[j].0 as f64 - counts[j].1 as f64;
+                for (later, p) in torque.iter_mut().zip(&twitch.profile_nm) {
+                    *later += SVector::<f64, N>::from_fn(|j, _| p[j] * net(j));
+                }
+                let now = torque.pop_front().unwrap_or_else(SVector::zeros);
+                torque.push_back(SVector::zeros());
+                now
             }
         };
         arm.step(&mut s, &u);
         finite(&s, controller)?;
-        if let Actuation::Torque(_) = setup.actuation {
+        if twitch.is_some() {
             cmd = s.q; // no commanded angle: record where the joint is
         }
         record(&mut rec, &s, &cmd);
@@ -655,6 +748,46 @@ fn write_data(dir: &Path, rec: &Trajectory, m: &Metrics) -> Result<(), HostError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One twitch from rest: the joint moves the angle step within the
+    /// twitch and is then still, from the calibration's pose and, nearly,
+    /// from others; a bare impulse is still moving at almost its full speed.
+    #[test]
+    fn a_twitch_moves_the_joint_one_step_and_stops_it() {
+        let arm = arms::reacher();
+        let step = 0.005;
+        let twitch = calibrate_reacher(step, 100.0);
+        let impulse = calibrate_reacher(step, 0.0);
+        assert_eq!(twitch.profile_nm.len(), 10, "100 ms of 10 ms plant steps");
+        assert_eq!(impulse.profile_nm.len(), 1);
+        for joint in 0..2 {
+            // (moved, speed left as a share of the first step's) 10 steps
+            // after a spike from pose `q0`.
+            let after = |t: &Twitch<2>, q0: [f64; 2]| {
+                let mut s = State::at_rest(SVector::from(q0));
+                let mut first = 0.0;
+                for k in 0..10 {
+                    let mut u = SVector::<f64, 2>::zeros();
+                    u[joint] = t.profile_nm.get(k).map_or(0.0, |p| p[joint]);
+                    arm.step(&mut s, &u);
+                    if k == 0 {
+                        first = s.qd[joint];
+                    }
+                }
+                (s.q[joint] - q0[joint], s.qd[joint] / first)
+            };
+            let (moved, left) = after(&twitch, [0.0, 0.0]);
+            assert!((moved / step - 1.0).abs() < 1e-3, "joint {joint}: moved {moved}");
+            assert!(left.abs() < 1e-3, "joint {joint}: {left} of the speed left");
+            for q0 in [[1.0, 2.0], [-2.0, -1.5]] {
+                let (moved, left) = after(&twitch, q0);
+                assert!((moved / step - 1.0).abs() < 0.5, "joint {joint} from {q0:?}: moved {moved}");
+                assert!(left.abs() < 0.2, "joint {joint} from {q0:?}: {left} of the speed left");
+            }
+            let (_, coasting) = after(&impulse, [0.0, 0.0]);
+            assert!(coasting > 0.9, "joint {joint}: an impulse keeps {coasting} of its speed");
+        }
+    }
 
     /// The shipped chip joint stops within one angle step of small targets
     /// and then rests: its fine motor units make the last corrections, and a

@@ -119,6 +119,15 @@ pub struct CpuParams {
     /// The fine units' refractory period, ms.
     #[serde(default = "fine_refractory_ms")]
     pub fine_refractory_ms: f64,
+    /// Errors within this many radians of the target drive no ePPC (ours;
+    /// 0: none). Half an angle step is where one more step would leave the
+    /// joint further from the target than it is.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub error_deadband_rad: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn fine_refractory_ms() -> f64 {
@@ -147,6 +156,7 @@ impl CpuParams {
             g_max: 1.0,
             w_fine: 0.0,
             fine_refractory_ms: fine_refractory_ms(),
+            error_deadband_rad: 0.0,
         }
     }
 }
@@ -221,7 +231,8 @@ impl CpuNetwork {
         let mut out = Vec::with_capacity(self.joints.len());
         for (k, j) in self.joints.iter_mut().enumerate() {
             let s = previous[k];
-            let (err, vel) = (theta[k] - target[k], velocity[k]);
+            let err = theta[k] - target[k];
+            let (err, vel) = (err.signum() * (err.abs() - p.error_deadband_rad).max(0.0), velocity[k]);
             // Eq. 3: facilitation from last step's ePPC spikes; Eq. 4: inhibition from PSI.
             for (side, spiked) in [(0, s[1]), (1, s[0])] {
                 j.fac[side] = (j.fac[side] * d_fac + p.u_fac * f64::from(u8::from(spiked))).min(1.0);
@@ -336,6 +347,19 @@ mod tests {
         let past = [-0.003, 0.0, 0.0, 0.0, 0.0, 0.0];
         let first_f = (0..1000).find(|_| net.step(&[0.0; 6], &past, &[0.0; 6])[0].1 > 0);
         assert!(first_f.is_some_and(|t| t < 600), "F's first spike after the sign change: {first_f:?}");
+    }
+
+    #[test]
+    fn errors_inside_the_deadband_move_nothing() {
+        let params = CpuParams { error_gain: 3.0, w_fine: 0.4, error_deadband_rad: 0.001, ..CpuParams::paper() };
+        let motor = |error: f64| {
+            let mut net = CpuNetwork::new(2, vec![(0, 1)], params, Ablation::default());
+            (0..3000)
+                .map(|_| net.step(&[0.0; 2], &[error, -error], &[0.0; 2]))
+                .fold(0, |n, s| n + s.iter().map(|(e, f)| e + f).sum::<u32>())
+        };
+        assert_eq!(motor(0.0009), 0, "0.9 mrad, inside a 1 mrad deadband");
+        assert!(motor(0.003) > 0, "3 mrad moves both joints");
     }
 
     #[test]

@@ -180,13 +180,15 @@ fn knobs(arm: Arm) -> Vec<Knob> {
         Arm::Reacher => [
             knob!("reacher.snn.angle_step_rad", 0.001, 0.02, reacher.snn.angle_step_rad),
             knob!("reacher.snn.cpu.error_gain", 0.1, 5.0, reacher.snn.cpu.error_gain),
-            knob!("reacher.snn.cpu.velocity_gain", 0.05, 10.0, reacher.snn.cpu.velocity_gain),
+            knob!("reacher.snn.cpu.velocity_gain", 0.005, 10.0, reacher.snn.cpu.velocity_gain),
+            knob!("reacher.snn.cpu.w_fine", 0.05, 2.0, reacher.snn.cpu.w_fine),
+            knob!("reacher.snn.cpu.error_deadband_rad", 0.0002, 0.01, reacher.snn.cpu.error_deadband_rad),
             knob!("reacher.snn.cpu.w_motor", 0.5, 20.0, reacher.snn.cpu.w_motor),
             knob!("reacher.snn.cpu.w_brake", 0.1, 10.0, reacher.snn.cpu.w_brake),
             knob!("reacher.snn.cpu.w_psi", 0.2, 5.0, reacher.snn.cpu.w_psi),
             knob!("reacher.snn.cpu.u_psi", 0.005, 0.1, reacher.snn.cpu.u_psi),
             knob!("reacher.snn.encoding.error_gain", 0.05, 1.0, reacher.snn.encoding.error_gain),
-            knob!("reacher.snn.encoding.velocity_gain", 0.05, 5.0, reacher.snn.encoding.velocity_gain),
+            knob!("reacher.snn.encoding.velocity_gain", 0.005, 5.0, reacher.snn.encoding.velocity_gain),
         ]
         .into_iter()
         .chain(netlist_knobs!(reacher_chip, 6.0))

@@ -81,11 +81,12 @@ fn reacher_calibration_and_torque_increments() {
     // The paper's calibration: the torque impulse that moves a joint by the
     // angle step. Armature dominates and damping is 1 N·m·s, so it is close
     // to Δθ · b / dt = 0.002 · 1 / 0.01 = 0.2 N·m.
-    let per_spike = calibrate_reacher(0.002);
-    for tau in per_spike {
+    let twitch = calibrate_reacher(0.002, 0.0);
+    assert_eq!(twitch.profile_nm.len(), 1, "one plant step: the paper's impulse");
+    for tau in twitch.profile_nm[0] {
         assert!((tau - 0.2).abs() < 0.01, "{tau}");
     }
-    let setup = reacher_setup(per_spike);
+    let setup = reacher_setup(host::run::Actuation::Torque { cpu: twitch.clone(), chip: twitch });
     let snn = compile_controller(None, "reacher", &host::config::shipped().reacher).unwrap();
     let mut link = embedded(&snn.image).unwrap();
     let rec = run_schedule(
@@ -100,8 +101,7 @@ fn reacher_calibration_and_torque_increments() {
     )
     .unwrap();
     let q1: Vec<f64> = rec.q.iter().map(|q| q[0]).collect();
-    // The untuned defaults reach the target and overshoot it (to about
-    // 0.7 rad); issue 6 tunes the braking. Here: the loop drives the joint.
+    // The loop drives the joint to its target and keeps it near.
     assert!(q1.iter().any(|&q| (q - 0.5).abs() < 0.05), "the shoulder reached its target");
     assert!(q1.iter().all(|&q| q < 1.0), "and stayed near it");
     assert_eq!(rec.t.len(), 301, "10 ms plant steps");

@@ -242,14 +242,16 @@ pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Boun
 }
 
 /// Reacher's torque impulse per E/F spike, N·m over one 10 ms plant step,
-/// per joint: the paper's calibration, as `host run --arm reacher` uses it
-/// (for the shipped angle step, or `angle_step_rad`).
+/// per joint: the paper's calibration, as `host run --arm reacher` drives
+/// the arm with the chip network's spikes (for its shipped angle step, or
+/// `angle_step_rad`).
 #[pyfunction]
 #[pyo3(signature = (angle_step_rad = None))]
 pub fn reacher_torque_per_spike(angle_step_rad: Option<f64>) -> PyResult<[f64; 2]> {
-    let step = angle_step_rad.unwrap_or(host::config::shipped().reacher.snn.angle_step_rad);
+    let shipped = host::config::shipped().reacher.snn;
+    let step = angle_step_rad.unwrap_or(shipped.angle_step(host::run::ControllerKind::SnnChip));
     if !(step.is_finite() && step > 0.0 && step < 1.0) {
         return Err(PyValueError::new_err(format!("angle_step_rad must be in (0, 1) rad, not {step}")));
     }
-    Ok(host::run::calibrate_reacher(step))
+    Ok(host::run::calibrate_reacher(step, 0.0).profile_nm[0])
 }

@@ -339,7 +339,7 @@ fn run(cli: Cli) -> Result<()> {
         ArmName::Reacher => {
             let setup = host::run::ArmSetup {
                 tuning: ctl.reacher,
-                ..host::run::reacher_setup(host::run::calibrate_reacher(ctl.reacher.snn.angle_step_rad))
+                ..host::run::reacher_setup(host::run::reacher_actuation(&ctl.reacher.snn))
             };
             let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
             let ik = host::targets::reacher_ik;
@@ -436,10 +436,15 @@ fn run_arm<const N: usize>(
     }
     let m = metrics(&rec, setup.arm.timestep);
     write_outputs(&o.out, &rec, &m).with_context(|| format!("writing {}", o.out.display()))?;
-    if let host::run::Actuation::Torque(per_spike) = setup.actuation {
+    if let Some(twitch) = setup.actuation.twitch(o.kind) {
         // The calibration the paper describes, kept with the run.
         let path = o.out.join("calibration.json");
-        let text = serde_json::json!({ "torque_per_spike_nm": per_spike.to_vec(), "angle_step_rad": setup.tuning.snn.angle_step_rad });
+        let text = serde_json::json!({
+            "angle_step_rad": setup.tuning.snn.angle_step_rad,
+            "plant_step_s": setup.arm.timestep,
+            // Per plant step from a spike's, per joint: its torque, N·m.
+            "torque_per_spike_nm": twitch.profile_nm.iter().map(|p| p.to_vec()).collect::<Vec<_>>(),
+        });
         std::fs::write(&path, text.to_string()).with_context(|| format!("writing {}", path.display()))?;
     }
     let worst = m.final_error_rad.iter().map(|e| e.abs()).fold(0.0, f64::max);
