@@ -11,8 +11,8 @@ const SHIPPED: &str = include_str!("../controllers.toml");
 pub const MAX_MAGNITUDE: f64 = 1e6;
 /// The longest velocity window, steps.
 pub const MAX_WINDOW: usize = 10_000;
-/// The longest twitch, ms: a brake later than this would act on a joint
-/// that has long stopped on its own damping.
+/// The longest twitch, ms: one that lasts as long as the arm's own time
+/// constant no longer stops the joint sooner than an impulse does.
 pub const MAX_TWITCH_MS: f64 = 1000.0;
 
 /// One arm's controller parameters.

@@ -94,9 +94,9 @@ pub struct SnnSettings {
     pub chip_angle_step_rad: Option<f64>,
     /// Window of the dθ/dt estimate, steps.
     pub velocity_window_steps: usize,
-    /// Torque-driven arms: ms from a spike's push to its brake in the CPU
-    /// network's actuation (0 or absent: the paper's bare impulse; see
-    /// [`Twitch`]; ours).
+    /// Torque-driven arms: how long each of the CPU network's spikes drives
+    /// its joint, ms ([`Twitch`], ours; 0 or absent: the paper's one-step
+    /// impulse).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub twitch_ms: Option<f64>,
     /// The chip network's twitch where it differs from `twitch_ms`.

@@ -440,7 +440,7 @@ fn run_arm<const N: usize>(
         // The calibration the paper describes, kept with the run.
         let path = o.out.join("calibration.json");
         let text = serde_json::json!({
-            "angle_step_rad": setup.tuning.snn.angle_step_rad,
+            "angle_step_rad": setup.tuning.snn.angle_step(o.kind),
             "plant_step_s": setup.arm.timestep,
             // Per plant step from a spike's, per joint: its torque, N·m.
             "torque_per_spike_nm": twitch.profile_nm.iter().map(|p| p.to_vec()).collect::<Vec<_>>(),
