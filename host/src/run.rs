@@ -86,7 +86,7 @@ pub struct SnnSettings {
     /// Error and velocity encoding.
     pub encoding: Encoding,
     /// Joint-angle change per E (+) or F (−) spike, rad (Reacher: the angle
-    /// its calibrated torque impulse moves).
+    /// its calibrated torque, impulse or twitch, moves).
     pub angle_step_rad: f64,
     /// The chip network's angle per motor spike where it differs from
     /// `angle_step_rad`, the CPU network's.
@@ -318,7 +318,7 @@ pub fn reacher_setup(actuation: Actuation<2>) -> ArmSetup<2> {
 
 /// Reacher's actuation for `snn`'s angle step and twitches, calibrated.
 pub fn reacher_actuation(snn: &SnnSettings) -> Actuation<2> {
-    let cpu = (snn.angle_step(ControllerKind::SnnCpu(Default::default())), snn.twitch_ms.unwrap_or(0.0));
+    let cpu = (snn.angle_step_rad, snn.twitch_ms.unwrap_or(0.0));
     let chip = (snn.angle_step(ControllerKind::SnnChip), snn.chip_twitch_ms.unwrap_or(cpu.1));
     let cpu_twitch = calibrate_reacher(cpu.0, cpu.1);
     let chip_twitch = if chip == cpu { cpu_twitch.clone() } else { calibrate_reacher(chip.0, chip.1) };
@@ -531,7 +531,6 @@ pub fn run_schedule<const N: usize>(
         }
     };
     record(&mut rec, &s, &cmd);
-    // Torque-driven: the brakes of the last `brake_after` steps' spikes, due in turn.
     let twitch = setup.actuation.twitch(controller);
     // Torque-driven: the torque of the twitches in flight, this step's first.
     let mut torque: std::collections::VecDeque<SVector<f64, N>> =
