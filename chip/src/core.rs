@@ -12,7 +12,7 @@
 use crate::arith::{bias_value, decay_trunc0_24, wrap_signed};
 use crate::image::{CoreImage, Image};
 use crate::mesh::Hops;
-use crate::routing::{self, CoreRoutes, Route, SynapseEntry};
+use crate::routing::{self, CoreRoutes, Route, SynapseEntry, SynapseList};
 use crate::spec::MAX_COMPARTMENTS;
 use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT};
 use crate::table::Table;
@@ -91,13 +91,17 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
         let u2_raw = un + bias[cx];
         let u2 = wrap_signed(u2_raw, U_BITS);
         // Steps 6–8: voltage decay, integration, clip, refractory hold.
+        // The selects below are written as masks: as `if`s, LLVM turns them
+        // into masked loads and stores, which are microcoded and slow on AMD.
         let v_raw = decay_trunc0_24(v[cx], r_v[cx]) + u2;
-        let refr = refractory[cx];
-        let vn = if refr > 0 { 0 } else { v_raw.max(vmin).min(vmax) };
+        let (refr, refr_new) = (refractory[cx], refract[cx]);
+        let holding = -i32::from(refr > 0);
+        let vn = v_raw.max(vmin).min(vmax) & !holding;
         // Steps 9–10: strict threshold, reset, refractory counter.
         let spike = vn > vth[cx];
-        v[cx] = if spike { 0 } else { vn };
-        refractory[cx] = (if spike { refract[cx] } else { refr }).max(1) - 1;
+        let fired = -i32::from(spike);
+        v[cx] = vn & !fired;
+        refractory[cx] = ((refr_new & fired) | (refr & !fired)).max(1) - 1;
         spiked[cx] = u8::from(spike);
         q_w += u32::from(q0 != q_raw);
         u_w += u32::from(un != u_raw);
@@ -333,11 +337,13 @@ impl OverflowLog {
     }
 }
 
-/// The synapses spikes reached for one step, waiting to be added in.
+/// The synapses spikes reached for one step, waiting to be added in: a
+/// list of one as its synapse, a longer one as where it is in the store
+/// (read once, when it is added in, rather than copied here first).
 #[derive(Debug, Clone, Default)]
 struct Queued {
-    synapses: Vec<SynapseEntry>,
-    axons: u32,
+    singles: Vec<SynapseEntry>,
+    lists: Vec<SynapseList>,
 }
 
 /// A core's dendritic accumulators (§1 steps 1–2): one ring slot per step
@@ -358,7 +364,14 @@ impl Dendrites {
     pub fn bytes(&self) -> usize {
         std::mem::size_of::<Self>()
             + self.q.capacity() * 4
-            + self.queued.iter().map(|q| q.synapses.capacity() * std::mem::size_of::<SynapseEntry>()).sum::<usize>()
+            + self
+                .queued
+                .iter()
+                .map(|q| {
+                    q.singles.capacity() * std::mem::size_of::<SynapseEntry>()
+                        + q.lists.capacity() * std::mem::size_of::<SynapseList>()
+                })
+                .sum::<usize>()
     }
 
     /// Empty accumulators for `img`'s core.
@@ -367,54 +380,94 @@ impl Dendrites {
         Dendrites { q: vec![0; n * ring], n, ring_mask: ring - 1, queued: Default::default() }
     }
 
-    /// A spike reaches an input axon of this core in step `s` (now or the
-    /// next step): the axon's synapses `list` wait to be added in.
+    /// A spike reaches an input axon of this core by route `r` in step `s`
+    /// (now or the next step).
     #[inline(always)]
-    pub fn queue(&mut self, list: &[SynapseEntry], s: u32) {
-        // One synapse is common (a spike per target): skip the memcpy call.
-        if let [syn] = list {
-            return self.queue_one(*syn, s);
-        }
+    pub fn queue(&mut self, r: Route, s: u32) {
         let q = &mut self.queued[s as usize & 1];
-        q.axons += 1;
-        q.synapses.extend_from_slice(list);
+        match r.single() {
+            Some(syn) => q.singles.push(syn),
+            None => q.lists.push(r.list()),
+        }
     }
 
-    /// [`Dendrites::queue`] for a list of one synapse.
+    /// [`Dendrites::queue`] for a route known to hold its one synapse.
     #[inline(always)]
     pub fn queue_one(&mut self, syn: SynapseEntry, s: u32) {
-        let q = &mut self.queued[s as usize & 1];
-        q.axons += 1;
-        q.synapses.push(syn);
+        self.queued[s as usize & 1].singles.push(syn);
+    }
+
+    /// A spike reaches the input axon whose synapses are `list` in step `s`.
+    pub fn queue_list(&mut self, list: SynapseList, s: u32) {
+        self.queued[s as usize & 1].lists.push(list);
+    }
+
+    /// Starts fetching what [`Dendrites::deliver`] for step `t` will read
+    /// first: this step's accumulators (they left the cache while the
+    /// other cores updated) and the first queued lists.
+    pub fn prefetch(&self, t: u32, store: &[SynapseEntry]) {
+        let row = (t as usize & self.ring_mask) * self.n;
+        for line in self.q[row..row + self.n].chunks(16) {
+            crate::shard::prefetch(line.as_ptr());
+        }
+        for l in self.queued[t as usize & 1].lists.iter().take(LIST_AHEAD) {
+            l.prefetch(store);
+        }
     }
 
     /// §1 step 2 for step `t`: every queued synapse adds into the slot of
     /// step t + delay. Returns (axons, synapses, delayed synapses).
-    fn deliver(&mut self, t: u32) -> (u32, u32, u32) {
+    fn deliver(&mut self, t: u32, store: &[SynapseEntry]) -> (u32, u32, u32) {
         let queued = &mut self.queued[t as usize & 1];
         let (n, mask) = (self.n, self.ring_mask);
         let mut delayed = 0u32;
+        let mut synapses = queued.singles.len() as u32;
+        let lists = &queued.lists;
+        // Lists lie anywhere in the store: fetch those a few places on.
+        let ahead = |i: usize| {
+            if let Some(l) = lists.get(i + LIST_AHEAD) {
+                l.prefetch(store);
+            }
+        };
         if mask == 0 {
             // No delays on this core: one slot.
             let q = &mut self.q[..n];
-            for syn in &queued.synapses {
+            let mut add = |syn: &SynapseEntry| {
                 let q = &mut q[syn.target()];
                 *q = q.wrapping_add(syn.weight());
+            };
+            queued.singles.iter().for_each(&mut add);
+            for (i, l) in lists.iter().enumerate() {
+                ahead(i);
+                let syns = l.synapses(store);
+                synapses += syns.len() as u32;
+                syns.iter().for_each(&mut add);
             }
         } else {
-            for syn in &queued.synapses {
+            let q = &mut self.q;
+            let mut add = |syn: &SynapseEntry| {
                 delayed += u32::from(syn.delay() != 0);
                 let slot = (t as usize + syn.delay()) & mask;
-                let q = &mut self.q[slot * n + syn.target()];
+                let q = &mut q[slot * n + syn.target()];
                 *q = q.wrapping_add(syn.weight());
+            };
+            queued.singles.iter().for_each(&mut add);
+            for (i, l) in lists.iter().enumerate() {
+                ahead(i);
+                let syns = l.synapses(store);
+                synapses += syns.len() as u32;
+                syns.iter().for_each(&mut add);
             }
         }
-        let counts = (queued.axons, queued.synapses.len() as u32, delayed);
-        queued.synapses.clear();
-        queued.axons = 0;
+        let counts = ((queued.singles.len() + lists.len()) as u32, synapses, delayed);
+        queued.singles.clear();
+        queued.lists.clear();
         counts
     }
 }
+
+/// How many lists on [`Dendrites::deliver`] fetches the next list.
+const LIST_AHEAD: usize = 8;
 
 /// A core's mutable state: struct of arrays, plus the scratch the step uses.
 #[derive(Debug, Clone)]
@@ -578,10 +631,10 @@ impl CoreState {
         self.counts = CoreCounts::default();
         self.fired.clear();
         for &axon in &self.inbox {
-            dend.queue(cfg.routes.axons[axon as usize].synapses(store), t);
+            dend.queue_list(cfg.routes.axons[axon as usize], t);
         }
         self.inbox.clear();
-        let (axons, syn_ops, delayed) = dend.deliver(t);
+        let (axons, syn_ops, delayed) = dend.deliver(t, store);
         self.counts.axons_in = axons;
         self.counts.syn_ops = syn_ops;
         self.counts.delayed_syn_ops = delayed;
@@ -660,12 +713,13 @@ impl CoreState {
             let mut chunks = flags.chunks_exact(8);
             let mut base = a;
             for chunk in &mut chunks {
-                if u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) != 0 {
-                    for (k, &f) in chunk.iter().enumerate() {
-                        if f != 0 {
-                            spike(base + k);
-                        }
-                    }
+                // Flags are 0 or 1: compartment base + k spiked when bit 8k
+                // is set, so the set bits are visited without a branch per
+                // flag (a branch per flag mispredicts at 5 % spiking).
+                let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+                while bits != 0 {
+                    spike(base + bits.trailing_zeros() as usize / 8);
+                    bits &= bits - 1;
                 }
                 base += 8;
             }

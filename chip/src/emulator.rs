@@ -269,7 +269,7 @@ impl Chip {
         };
         chip.threads = 1;
         chip.workers = None;
-        chip.cores.reshard_at(&chip.board, &bounds, 0);
+        chip.cores.reshard_at(&bounds, 0);
         let touch = crate::distributed::image_touch(image, |cx| chip.core_table.core(cx.core));
         chip.dist = Some(Dist::new(comm, bounds, touch));
         Ok(chip)
@@ -607,7 +607,7 @@ impl Chip {
             let timing = self.timing.as_ref().map(|t| t.table);
             *self = fresh;
             self.threads = 1;
-            self.cores.reshard_at(&self.board, &d.bounds, 0);
+            self.cores.reshard_at(&d.bounds, 0);
             d.ops.clear();
             self.dist = Some(d);
             self.set_timing_local(timing);

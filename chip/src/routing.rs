@@ -91,6 +91,15 @@ impl SynapseList {
         let first = self.start as usize + 1;
         &store[first..first + store[self.start as usize].len()]
     }
+
+    /// Starts fetching the list (its first two lines: most lists are
+    /// short, and reading the length would wait for the first).
+    #[inline(always)]
+    pub fn prefetch(self, store: &[SynapseEntry]) {
+        let p = store.as_ptr().wrapping_add(self.start as usize);
+        crate::shard::prefetch(p);
+        crate::shard::prefetch(p.wrapping_add(16));
+    }
 }
 
 /// A spike's way to one input axon: the axon's core (its index in the
@@ -133,14 +142,12 @@ impl Route {
         (self.core & Self::INLINE != 0).then_some(self.syn)
     }
 
-    /// The axon's synapses, from the route or from `store`.
+    /// Where the axon's synapses are in the store, for a route that does
+    /// not hold its one synapse ([`Route::single`] is `None`).
     #[inline(always)]
-    pub fn synapses<'a>(&'a self, store: &'a [SynapseEntry]) -> &'a [SynapseEntry] {
-        if self.core & Self::INLINE != 0 {
-            std::slice::from_ref(&self.syn)
-        } else {
-            SynapseList { start: self.syn.to_word() }.synapses(store)
-        }
+    pub fn list(self) -> SynapseList {
+        debug_assert!(self.single().is_none());
+        SynapseList { start: self.syn.to_word() }
     }
 
     /// The route as two words, for spikes that cross processes: every
@@ -156,18 +163,6 @@ impl Route {
         let start = w[1] as usize;
         let list_fits = || start < store.len() && start + 1 + store[start].len() <= store.len();
         (r.core() < cores && (w[0] & Self::INLINE != 0 || list_fits())).then_some(r)
-    }
-
-    /// Starts fetching the axon's list, if it has one in the store (by its
-    /// address alone: reading its length would wait for the very line
-    /// being fetched). Branch-free, since routes of both kinds mix.
-    #[inline(always)]
-    pub fn prefetch(self, store: &[SynapseEntry]) {
-        // All ones for a route that holds its synapse: fetch the store's
-        // first line, which costs nothing, rather than branch.
-        let inline = ((self.core as i32) >> 31) as u32;
-        let start = self.syn.to_word() & !inline;
-        crate::shard::prefetch(store.as_ptr().wrapping_add(start as usize));
     }
 }
 

@@ -16,8 +16,7 @@ use crate::routing::{Route, SynapseEntry};
 
 /// Spikes from one shard to another in one step: routes that hold their
 /// one synapse apart from those to longer lists, so that delivering either
-/// kind is a loop without a branch per spike (the receiver fetches the
-/// longer lists ahead).
+/// kind is a loop without a branch per spike.
 #[derive(Debug, Default)]
 struct Mailbox {
     singles: Vec<(u32, SynapseEntry)>,
@@ -35,15 +34,12 @@ impl Mailbox {
 
     /// Queues everything for step `t` on the receiver's cores (`first` is
     /// its first core) and empties the box.
-    fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, store: &[SynapseEntry], t: u32) {
+    fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, t: u32) {
         for &(core, syn) in &self.singles {
             dendrites[core as usize - first].queue_one(syn, t);
         }
-        for (i, r) in self.routes.iter().enumerate() {
-            if let Some(ahead) = self.routes.get(i + 4 * AHEAD) {
-                ahead.prefetch(store);
-            }
-            dendrites[r.core() - first].queue(r.synapses(store), t);
+        for r in &self.routes {
+            dendrites[r.core() - first].queue_list(r.list(), t);
         }
         self.singles.clear();
         self.routes.clear();
@@ -119,39 +115,39 @@ impl Shard {
     pub fn spiking_phase(&mut self, board: &Board, owner: &[u16], t: u32) {
         let (first, store) = (self.first, &board.synapses[..]);
         for mail in &mut self.incoming {
-            mail.deliver(&mut self.dendrites, first, store, t);
+            mail.deliver(&mut self.dendrites, first, t);
         }
         self.sends.clear();
         for (local, st) in self.states.iter_mut().enumerate() {
             let cfg = &board.cores[first + local];
+            // The next core's input arrives while this one updates.
+            if let Some(next) = self.dendrites.get(local + 1) {
+                next.prefetch(t, store);
+            }
             st.spiking_phase(cfg, store, &mut self.dendrites[local], t);
             self.sends.extend(st.fired.iter().map(|&cx| (local as u32, cx as u32)));
         }
-        // Every spike of the shard in one pass, so that the routes and
-        // synapse lists of spikes further on, scattered over the tables, can
-        // be fetched while this one is sent: the compartment's route range
-        // 3·AHEAD spikes on, its routes 2·AHEAD on, their synapses AHEAD on.
+        // Every spike of the shard in one pass, so that the routes of
+        // spikes further on, scattered over the table, can be fetched while
+        // this one is sent: the compartment's route range 2·AHEAD spikes on,
+        // its routes AHEAD on. Sending reads no synapse list: the target
+        // core reads it when it adds the spike in.
         let routes = |c: u32| &board.cores[first + c as usize].routes;
         let all = &board.routes[..];
         let sends = &self.sends;
         for (i, &(c, cx)) in sends.iter().enumerate() {
-            if let Some(&(c, cx)) = sends.get(i + 3 * AHEAD) {
+            if let Some(&(c, cx)) = sends.get(i + 2 * AHEAD) {
                 routes(c).prefetch_range(cx as usize);
             }
-            if let Some(&(c, cx)) = sends.get(i + 2 * AHEAD) {
+            if let Some(&(c, cx)) = sends.get(i + AHEAD) {
                 let out = routes(c).out(cx as usize, all);
                 prefetch(out.as_ptr());
                 prefetch(out.as_ptr_range().end);
             }
-            if let Some(&(c, cx)) = sends.get(i + AHEAD) {
-                for r in routes(c).out(cx as usize, all) {
-                    r.prefetch(store);
-                }
-            }
             for &r in routes(c).out(cx as usize, all) {
                 // Shards are runs of cores: one compare tells ours from theirs.
                 match self.dendrites.get_mut(r.core().wrapping_sub(first)) {
-                    Some(d) => d.queue(r.synapses(store), t + 1),
+                    Some(d) => d.queue(r, t + 1),
                     None => self.outgoing[owner[r.core()] as usize].post(r),
                 }
             }
@@ -211,16 +207,16 @@ impl Cores {
     /// Splits the cores into up to `n` shards of about equal compartment
     /// count. Mail in flight is delivered first, as the next step would.
     pub fn reshard(&mut self, board: &Board, n: usize, time: u32) {
-        self.reshard_at(board, &split(&board.cores, n), time);
+        self.reshard_at(&split(&board.cores, n), time);
     }
 
     /// Splits the cores into shards starting at `bounds` (ascending, from
     /// 0, ending with the core count).
-    pub fn reshard_at(&mut self, board: &Board, bounds: &[usize], time: u32) {
+    pub fn reshard_at(&mut self, bounds: &[usize], time: u32) {
         for shard in &mut self.shards {
             let first = shard.first;
             for mail in &mut shard.incoming {
-                mail.deliver(&mut shard.dendrites, first, &board.synapses, time + 1);
+                mail.deliver(&mut shard.dendrites, first, time + 1);
             }
         }
         let (mut states, mut dendrites) = (Vec::new(), Vec::new());
