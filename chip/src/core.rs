@@ -56,13 +56,13 @@ struct Lanes<'a> {
     q: &'a mut [i32],
     u: &'a mut [i32],
     v: &'a mut [i32],
-    refractory: &'a mut [i32],
+    refractory: &'a mut [u8],
     spiked: &'a mut [u8],
     bias: &'a [i32],
     r_u: &'a [i32],
     r_v: &'a [i32],
     vth: &'a [i32],
-    refract: &'a [i32],
+    refract: &'a [u8],
 }
 
 /// §1 steps 3–10 for compartments outside trees, written without branches
@@ -81,7 +81,7 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
         let q_raw = l.q[cx];
         l.q[cx] = 0;
         // Work to do (the timing model's "active" update).
-        active += u32::from((q_raw | u[cx] | v[cx] | bias[cx] | refractory[cx]) != 0);
+        active += u32::from((q_raw | u[cx] | v[cx] | bias[cx] | i32::from(refractory[cx])) != 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
         // Step 4: current decays toward zero, then takes the input.
         let u_raw = decay_trunc0_24(u[cx], r_u[cx]) + q0;
@@ -94,14 +94,14 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
         // The selects below are written as masks: as `if`s, LLVM turns them
         // into masked loads and stores, which are microcoded and slow on AMD.
         let v_raw = decay_trunc0_24(v[cx], r_v[cx]) + u2;
-        let (refr, refr_new) = (refractory[cx], refract[cx]);
+        let (refr, refr_new) = (i32::from(refractory[cx]), i32::from(refract[cx]));
         let holding = -i32::from(refr > 0);
         let vn = v_raw.max(vmin).min(vmax) & !holding;
         // Steps 9–10: strict threshold, reset, refractory counter.
         let spike = vn > vth[cx];
         let fired = -i32::from(spike);
         v[cx] = vn & !fired;
-        refractory[cx] = ((refr_new & fired) | (refr & !fired)).max(1) - 1;
+        refractory[cx] = (((refr_new & fired) | (refr & !fired)).max(1) - 1) as u8;
         spiked[cx] = u8::from(spike);
         q_w += u32::from(q0 != q_raw);
         u_w += u32::from(un != u_raw);
@@ -131,7 +131,7 @@ fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> 
         let d = &cfg.dynamics[kinds[cx] as usize];
         let q_raw = l.q[cx];
         l.q[cx] = 0;
-        w[5] += u32::from((q_raw | l.u[cx] | l.v[cx] | l.bias[cx] | l.refractory[cx]) != 0);
+        w[5] += u32::from((q_raw | l.u[cx] | l.v[cx] | l.bias[cx] | i32::from(l.refractory[cx])) != 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
         let u_raw = decay_trunc0_24(l.u[cx], d.r_u) + q0;
         let u = wrap_signed(u_raw, U_BITS);
@@ -145,7 +145,7 @@ fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> 
         }
         let u2 = wrap_signed(u2_raw, U_BITS);
         let v_raw = decay_trunc0_24(l.v[cx], d.r_v) + u2;
-        let mut refr = l.refractory[cx];
+        let mut refr = i32::from(l.refractory[cx]);
         let mut v = if refr > 0 { 0 } else { v_raw.max(vmin).min(vmax) };
         let cond = v > d.vth;
         let mut spike = false;
@@ -174,7 +174,7 @@ fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> 
             stack.len += 1;
         }
         l.v[cx] = v;
-        l.refractory[cx] = (refr - 1).max(0);
+        l.refractory[cx] = (refr - 1).max(0) as u8;
         l.spiked[cx] = u8::from(spike);
         w[0] += u32::from(q0 != q_raw);
         w[1] += u32::from(u != u_raw);
@@ -191,7 +191,7 @@ pub struct PlainDynamics {
     r_u: Vec<i32>,
     r_v: Vec<i32>,
     vth: Vec<i32>,
-    refract: Vec<i32>,
+    refract: Vec<u8>,
 }
 
 /// A run of compartments `start..end`, in a tree or not. Its kernel reads
@@ -476,8 +476,9 @@ pub struct CoreState {
     pub u: Vec<i32>,
     /// Voltage per compartment.
     pub v: Vec<i32>,
-    /// Refractory counter per compartment (i32 so the update loop vectorizes).
-    pub refractory: Vec<i32>,
+    /// Refractory counter per compartment (at most 64, so one byte: the
+    /// update streams less).
+    pub refractory: Vec<u8>,
     /// Bias mantissa per compartment (writable between steps).
     pub bias_mant: Vec<i16>,
     /// Bias exponent per compartment.
@@ -549,7 +550,7 @@ impl CoreConfig {
                 p.r_u.push(d.r_u);
                 p.r_v.push(d.r_v);
                 p.vth.push(d.vth);
-                p.refract.push(d.refract as i32);
+                p.refract.push(d.refract);
             }
             Arc::new(p)
         };
@@ -600,9 +601,10 @@ impl CoreState {
 
     /// Bytes held (state arrays and scratch at their current capacity).
     pub fn bytes(&self) -> usize {
-        let n = self.u.capacity() + self.v.capacity() + self.refractory.capacity() + self.bias.capacity();
+        let n = self.u.capacity() + self.v.capacity() + self.bias.capacity();
         std::mem::size_of::<Self>()
             + n * 4
+            + self.refractory.capacity()
             + self.bias_mant.capacity() * 2
             + self.bias_exp.capacity()
             + self.spike_count.capacity() * 4

@@ -366,7 +366,7 @@ impl Chip {
                         st.u[i] = x[0] as i32;
                         st.v[i] = x[1] as i32;
                         st.spike_count[i] = x[2];
-                        st.refractory[i] = x[3] as i32;
+                        st.refractory[i] = x[3] as u8;
                         st.set_bias(i, x[4] as u16 as i16, (x[4] >> 16) as u8);
                         if x[5] != 0 {
                             st.fired.push(i as u16);

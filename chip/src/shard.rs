@@ -17,7 +17,12 @@ use crate::routing::{Route, SynapseEntry};
 /// Spikes from one shard to another in one step: routes that hold their
 /// one synapse apart from those to longer lists, so that delivering either
 /// kind is a loop without a branch per spike.
+///
+/// Aligned to two cache lines so that no two threads' boxes, nor a box and
+/// another thread's data, share a line: the sender writes a box's length
+/// with every spike.
 #[derive(Debug, Default)]
+#[repr(align(128))]
 struct Mailbox {
     singles: Vec<(u32, SynapseEntry)>,
     routes: Vec<Route>,
@@ -81,8 +86,10 @@ impl Mailbox {
     }
 }
 
-/// Consecutive cores stepped by one thread, and their mail.
+/// Consecutive cores stepped by one thread, and their mail (aligned like
+/// [`Mailbox`]: the thread writes its shard's fields as it steps).
 #[derive(Debug, Default)]
+#[repr(align(128))]
 pub struct Shard {
     /// Index of the first core in the board's core list.
     first: usize,
