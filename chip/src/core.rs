@@ -421,48 +421,46 @@ impl Dendrites {
         let queued = &mut self.queued[t as usize & 1];
         let (n, mask) = (self.n, self.ring_mask);
         let mut delayed = 0u32;
-        let mut synapses = queued.singles.len() as u32;
-        let lists = &queued.lists;
-        // Lists lie anywhere in the store: fetch those a few places on.
-        let ahead = |i: usize| {
-            if let Some(l) = lists.get(i + LIST_AHEAD) {
-                l.prefetch(store);
-            }
-        };
-        if mask == 0 {
+        let synapses = if mask == 0 {
             // No delays on this core: one slot.
             let q = &mut self.q[..n];
-            let mut add = |syn: &SynapseEntry| {
+            queued.for_each(store, |syn| {
                 let q = &mut q[syn.target()];
                 *q = q.wrapping_add(syn.weight());
-            };
-            queued.singles.iter().for_each(&mut add);
-            for (i, l) in lists.iter().enumerate() {
-                ahead(i);
-                let syns = l.synapses(store);
-                synapses += syns.len() as u32;
-                syns.iter().for_each(&mut add);
-            }
+            })
         } else {
             let q = &mut self.q;
-            let mut add = |syn: &SynapseEntry| {
+            queued.for_each(store, |syn| {
                 delayed += u32::from(syn.delay() != 0);
                 let slot = (t as usize + syn.delay()) & mask;
                 let q = &mut q[slot * n + syn.target()];
                 *q = q.wrapping_add(syn.weight());
-            };
-            queued.singles.iter().for_each(&mut add);
-            for (i, l) in lists.iter().enumerate() {
-                ahead(i);
-                let syns = l.synapses(store);
-                synapses += syns.len() as u32;
-                syns.iter().for_each(&mut add);
-            }
-        }
-        let counts = ((queued.singles.len() + lists.len()) as u32, synapses, delayed);
+            })
+        };
+        let counts = ((queued.singles.len() + queued.lists.len()) as u32, synapses, delayed);
         queued.singles.clear();
         queued.lists.clear();
         counts
+    }
+}
+
+impl Queued {
+    /// Calls `add` on every queued synapse, reading the lists from `store`
+    /// (each fetched a few lists ahead: they lie anywhere in it); returns
+    /// how many there were.
+    #[inline(always)]
+    fn for_each(&self, store: &[SynapseEntry], mut add: impl FnMut(SynapseEntry)) -> u32 {
+        self.singles.iter().for_each(|&syn| add(syn));
+        let mut synapses = self.singles.len() as u32;
+        for (i, l) in self.lists.iter().enumerate() {
+            if let Some(ahead) = self.lists.get(i + LIST_AHEAD) {
+                ahead.prefetch(store);
+            }
+            let syns = l.synapses(store);
+            synapses += syns.len() as u32;
+            syns.iter().for_each(|&syn| add(syn));
+        }
+        synapses
     }
 }
 
