@@ -384,10 +384,9 @@ impl Dendrites {
     /// (now or the next step).
     #[inline(always)]
     pub fn queue(&mut self, r: Route, s: u32) {
-        let q = &mut self.queued[s as usize & 1];
         match r.single() {
-            Some(syn) => q.singles.push(syn),
-            None => q.lists.push(r.list()),
+            Some(syn) => self.queue_one(syn, s),
+            None => self.queue_list(r.list(), s),
         }
     }
 
@@ -398,6 +397,7 @@ impl Dendrites {
     }
 
     /// A spike reaches the input axon whose synapses are `list` in step `s`.
+    #[inline(always)]
     pub fn queue_list(&mut self, list: SynapseList, s: u32) {
         self.queued[s as usize & 1].lists.push(list);
     }
