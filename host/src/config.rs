@@ -99,6 +99,13 @@ impl Controllers {
                     return Err(format!("{arm}.snn.{key} = {v} is outside 0..={MAX_TWITCH_MS}"));
                 }
             }
+            for (key, value) in [("efference_copy", s.efference_copy), ("chip_efference_copy", s.chip_efference_copy)] {
+                if let (Some(v), "jaco") = (value, arm) {
+                    return Err(format!(
+                        "jaco.snn.{key} = {v}: Jaco's spikes move commanded angles, which its joints track; leave it out"
+                    ));
+                }
+            }
             if !(1..=MAX_WINDOW).contains(&s.velocity_window_steps) {
                 return Err(format!(
                     "{arm}.snn.velocity_window_steps = {} is outside 1..={MAX_WINDOW}",
@@ -152,7 +159,11 @@ mod tests {
                 "jaco.snn.twitch_ms = 100: Jaco's spikes are angle increments",
             ),
             (
-                SHIPPED.replace("\ntwitch_ms = 100.0\n", "\ntwitch_ms = 5000\n"),
+                SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\nefference_copy = true\n"),
+                "jaco.snn.efference_copy = true: Jaco's spikes move commanded angles",
+            ),
+            (
+                SHIPPED.replace("\ntwitch_ms = 200.0\n", "\ntwitch_ms = 5000\n"),
                 "reacher.snn.twitch_ms = 5000 is outside 0..=1000",
             ),
         ] {

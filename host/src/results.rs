@@ -417,7 +417,7 @@ pub fn page(r: &Results, figs: &str) -> String {
         ex::HUMAN_SEED,
         ex::HUMAN_INTERVAL_S,
         r.human.1.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(", "),
-        HUMAN_NOTES
+        human_notes(&r.human.1)
     );
     let _ = writeln!(
         w,
@@ -492,10 +492,13 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          out over about a second (its armature over its damping), so the last \
          corrections of a movement still move the end effector during the hold, \
          by up to 4 mm a spike. Reacher's CPU network drives the arm with \
-         twitches instead (ours): each spike moves its joint one angle step in \
-         100 ms and stops it, so the arm is still once the network is; the \
-         price is a movement less smoothed by the arm's inertia, with a higher \
-         peak jerk and a flatter speed profile.\n",
+         twitches instead (ours): each spike moves its joint one angle step \
+         along a 200 ms minimum-jerk path and stops it, so the arm is still \
+         once the network is. Its error neurons see each joint where the \
+         twitches already under way will leave it (an efference copy, ours), \
+         so the network sends no spike that those in flight already cover: \
+         without the copy its worst held-out step overshot by a whole angle \
+         step.\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
     );
@@ -625,23 +628,33 @@ const ABLATION_NOTES: &str = "\
 The full \
 network's speed rises over about 0.3 s as facilitation builds up, holds a \
 plateau (the motor units' rate) and falls as the error shrinks; it stops \
-at about 1.2 s. Without PSI it rises faster; without facilitation as well \
+at about 1.3 s. Without PSI it rises faster; without facilitation as well \
 it starts at once, overshoots, and keeps correcting around the target for \
 the rest of the run (the later speed peaks). \
 One parameter departs from the paper: U_PSI. With the paper's 0.005 the PSI \
 neuron, firing at most every other step, keeps g above about 0.87 and PSI \
 changes almost nothing; the search raised U_PSI about fivefold (see the \
 parameters in results.json). Each of the CPU network's spikes here is a \
-twitch (ours): the joint moves one angle step in 100 ms at a constant speed \
-and stops. The paper's torque impulse instead coasts out over the joint's \
-1 s time constant (armature 1, damping 1); that smoothed the speed into a \
-bell, but kept the arm moving for seconds after the network had stopped.";
+twitch (ours): the joint moves one angle step along a 200 ms minimum-jerk \
+path and stops, and the network sees the joints through an efference copy \
+(ours; section 7). The paper's torque impulse instead coasts out over the \
+joint's 1 s time constant (armature 1, damping 1); that smoothed the speed \
+into a bell, but kept the arm moving for seconds after the network had \
+stopped.";
 
-const HUMAN_NOTES: &str = "\
-**Differences.** The paper shows slightly curved, sigmoidal paths with \
-points dense near the targets; ours show the same gradual stops, and every \
-target is reached within its interval. Had one not been, the next would \
-start from mid-movement, as the paper's protocol allows.";
+/// Section 4's reading of the distances at the end of each interval.
+fn human_notes(distances: &[f64]) -> String {
+    let worst = distances.iter().copied().fold(0.0, f64::max);
+    let reach = match worst <= 0.005 {
+        true => format!("every target is within {:.0} mm by the end of its interval", (worst * 1e3).ceil()),
+        false => format!("the end effector is up to {:.0} mm from a target when its interval ends", worst * 1e3),
+    };
+    format!(
+        "**Differences.** The paper shows slightly curved, sigmoidal paths with points dense near \
+         the targets; ours show the same gradual stops, and {reach}. A target not reached in time \
+         has the next start from mid-movement, as the paper's protocol allows."
+    )
+}
 
 const MULTI_NOTES: &str = "\
 **Differences.** The chip runs no PSI (as in the paper's deployment), so \
@@ -716,7 +729,13 @@ from its target); its values come from two searches from a hand start \
 (host/controllers.toml gives both), of which only the CPU network's values \
 were kept, so that the chip network, its encoding and its 20 mrad impulse \
 are as before. A 200 ms twitch, searched the same way, was smoother but \
-overshot 5.6 % on the tuning movements.";
+overshot 5.6 % on the tuning movements. Last, chosen by hand on the \
+suite's tuning split with the values kept: the efference copy (ours, \
+section 7), then a twitch whose speed is a minimum-jerk bell instead of \
+constant, lasting 200 ms instead of 100 ms (smoother than the OSC on 18 \
+instead of 15 of the 20 tuning reaches). A `--samples 1500 --seed 1` \
+search from there lowered the loss but passed fewer of the tuning split's \
+criteria, and was not kept.";
 
 #[cfg(test)]
 mod tests {

@@ -102,6 +102,14 @@ pub struct SnnSettings {
     /// The chip network's twitch where it differs from `twitch_ms`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chip_twitch_ms: Option<f64>,
+    /// Torque-driven arms: whether the CPU network's error neurons see each
+    /// joint where the spikes already sent will leave it, rather than where
+    /// it is (an efference copy, ours; absent: where it is).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub efference_copy: Option<bool>,
+    /// The chip network's efference copy where it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chip_efference_copy: Option<bool>,
     /// Joint-space tracking gains of the commanded angles.
     pub joint_kp: f64,
     /// Joint-space damping gain.
@@ -116,6 +124,16 @@ impl SnnSettings {
         match controller {
             ControllerKind::SnnChip => self.chip_angle_step_rad.unwrap_or(self.angle_step_rad),
             _ => self.angle_step_rad,
+        }
+    }
+
+    /// Whether `controller`'s network sees the joints through an efference
+    /// copy ([`SnnSettings::efference_copy`]).
+    pub fn efference_copy(&self, controller: ControllerKind) -> bool {
+        let cpu = self.efference_copy.unwrap_or(false);
+        match controller {
+            ControllerKind::SnnChip => self.chip_efference_copy.unwrap_or(cpu),
+            _ => cpu,
         }
     }
 
@@ -240,14 +258,18 @@ impl<const N: usize> Actuation<N> {
 /// plant steps from the spike's on. The paper's is one step's impulse, after
 /// which the joint coasts the angle step out on the plant's damping alone
 /// (Reacher's takes seconds, so a spike late in a movement still moves the
-/// arm in the hold). A twitch of T steps (ours) instead moves the joint at
-/// a constant speed for T and stops it there, one angle step on: a push,
-/// the torque that holds the speed against the damping, and a brake.
+/// arm in the hold). A twitch of T steps (ours) instead moves the joint one
+/// angle step along a minimum-jerk path over T and stops it there: the
+/// speed rises and falls as a bell, so overlapping twitches add up to a
+/// smooth movement and each spike's own jerk is small.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Twitch<const N: usize> {
     /// Per plant step from the spike's, the torque of a spike of each
     /// joint on that joint, N·m.
     pub profile_nm: Vec<[f64; N]>,
+    /// Per plant step from the spike's, the fraction of the angle step a
+    /// spike of each joint has still to move after that step (from rest).
+    pub remaining: Vec<[f64; N]>,
 }
 
 pub(crate) mod serde_arrays {
@@ -330,8 +352,8 @@ pub fn reacher_actuation(snn: &SnnSettings) -> Actuation<2> {
 /// further on, found by bisection. With `twitch_ms` 0 it is one plant
 /// step's impulse; otherwise a profile over `twitch_ms` (rounded to plant
 /// steps, at least two) whose every step's torque is solved so that the
-/// joint keeps a constant speed and stops at the end (the plant is linear
-/// in the torque over one step), scaled by the bisection.
+/// joint's speed follows a minimum-jerk bell and is none at the end (the
+/// plant is linear in the torque over one step), scaled by the bisection.
 pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
     let arm = arms::reacher();
     let steps = (twitch_ms * 1e-3 / arm.timestep).round() as usize;
@@ -339,9 +361,13 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
         vec![[1.0; 2]]
     } else {
         let n = steps.max(2);
-        // The speed after each step: constant, then none after the last
-        // (1 mrad in all here, small enough that no torque is clipped).
-        let speed = |k: usize| if k < n { 1e-3 / ((n - 1) as f64 * arm.timestep) } else { 0.0 };
+        // The speed after each step: a minimum-jerk movement's bell, none
+        // after the last (1 mrad in all here, small enough that no torque
+        // is clipped).
+        let speed = |k: usize| {
+            let s = k as f64 / n as f64;
+            1e-3 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / (n as f64 * arm.timestep)
+        };
         let per_joint: [Vec<f64>; 2] = std::array::from_fn(|joint| {
             let mut s = State::at_rest(SVector::from([0.0, 0.0]));
             (1..=n)
@@ -363,16 +389,20 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
         });
         (0..n).map(|k| [per_joint[0][k], per_joint[1][k]]).collect()
     };
-    // Joint `joint` 5 s after a spike whose profile is `shape` scaled by `scale`.
-    let moved = |joint: usize, scale: f64| {
+    // Joint `joint` after each plant step from a spike whose profile is
+    // `shape` scaled by `scale`, to 5 s after the profile's end.
+    let path = |joint: usize, scale: f64| {
         let mut s = State::at_rest(SVector::from([0.0, 0.0]));
-        for k in 0..shape.len() + 500 {
-            let mut u = SVector::<f64, 2>::zeros();
-            u[joint] = shape.get(k).map_or(0.0, |p| scale * p[joint]);
-            arm.step(&mut s, &u);
-        }
-        s.q[joint]
+        (0..shape.len() + 500)
+            .map(|k| {
+                let mut u = SVector::<f64, 2>::zeros();
+                u[joint] = shape.get(k).map_or(0.0, |p| scale * p[joint]);
+                arm.step(&mut s, &u);
+                s.q[joint]
+            })
+            .collect::<Vec<f64>>()
     };
+    let moved = |joint: usize, scale: f64| *path(joint, scale).last().expect("a path has steps");
     let scale: [f64; 2] = std::array::from_fn(|joint| {
         let (mut lo, mut hi) = (0.0, 200.0 / shape[0][joint].abs().max(1e-9));
         for _ in 0..60 {
@@ -385,7 +415,15 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
         }
         0.5 * (lo + hi)
     });
-    Twitch { profile_nm: shape.iter().map(|p| [scale[0] * p[0], scale[1] * p[1]]).collect() }
+    let paths: [Vec<f64>; 2] = std::array::from_fn(|joint| path(joint, scale[joint]));
+    let mut remaining: Vec<[f64; 2]> = (0..paths[0].len())
+        .map(|k| std::array::from_fn(|joint| 1.0 - paths[joint][k] / paths[joint].last().expect("a path has steps")))
+        .collect();
+    // An impulse's joint coasts for seconds; past 0.1 % of the step, the rest is noise.
+    while remaining.last().is_some_and(|r| r.iter().all(|x| x.abs() < 1e-3)) {
+        remaining.pop();
+    }
+    Twitch { profile_nm: shape.iter().map(|p| [scale[0] * p[0], scale[1] * p[1]]).collect(), remaining }
 }
 
 /// A closed-loop Jaco2 run from `start` towards joint targets `target`.
@@ -535,10 +573,19 @@ pub fn run_schedule<const N: usize>(
     // Torque-driven: the torque of the twitches in flight, this step's first.
     let mut torque: std::collections::VecDeque<SVector<f64, N>> =
         (0..twitch.as_ref().map_or(0, |t| t.profile_nm.len())).map(|_| SVector::zeros()).collect();
+    // The efference copy: per step on, the angle the spikes in flight have
+    // still to move their joints, now's first (empty without one).
+    let copy_steps = match twitch {
+        Some(t) if cfg.efference_copy(controller) => t.remaining.len() + 1,
+        _ => 0,
+    };
+    let mut in_flight: std::collections::VecDeque<SVector<f64, N>> =
+        (0..copy_steps).map(|_| SVector::zeros()).collect();
     for step in 0..steps {
         let goal = goal_at(s.t);
         let vel: Vec<f64> = (0..N).map(|j| windows[j].push(s.q[j])).collect();
-        let counts = motor(step, &s.q, &goal, &vel, &mut rec)?;
+        let seen = s.q + in_flight.front().copied().unwrap_or_else(SVector::zeros);
+        let counts = motor(step, &seen, &goal, &vel, &mut rec)?;
         let u = match twitch {
             None => {
                 for (j, &(e, f)) in counts.iter().enumerate() {
@@ -552,6 +599,12 @@ pub fn run_schedule<const N: usize>(
                 let net = |j: usize| counts[j].0 as f64 - counts[j].1 as f64;
                 for (later, p) in torque.iter_mut().zip(&twitch.profile_nm) {
                     *later += SVector::<f64, N>::from_fn(|j, _| p[j] * net(j));
+                }
+                for (later, r) in in_flight.iter_mut().skip(1).zip(&twitch.remaining) {
+                    *later += SVector::<f64, N>::from_fn(|j, _| r[j] * step_rad * net(j));
+                }
+                if in_flight.pop_front().is_some() {
+                    in_flight.push_back(SVector::zeros());
                 }
                 let now = torque.pop_front().unwrap_or_else(SVector::zeros);
                 torque.push_back(SVector::zeros());
@@ -786,6 +839,45 @@ mod tests {
             let (_, coasting) = after(&impulse, [0.0, 0.0]);
             assert!(coasting > 0.9, "joint {joint}: an impulse keeps {coasting} of its speed");
         }
+    }
+
+    /// A twitch's copy counts down from nearly the whole step to nothing
+    /// by its end; an impulse's lasts while the joint coasts.
+    #[test]
+    fn the_copy_of_a_spike_is_what_it_has_still_to_move() {
+        let twitch = calibrate_reacher(0.005, 100.0);
+        let impulse = calibrate_reacher(0.005, 0.0);
+        for joint in 0..2 {
+            let left: Vec<f64> = twitch.remaining.iter().map(|r| r[joint]).collect();
+            assert!(left.windows(2).all(|w| w[1] <= w[0]), "joint {joint}: {left:?}");
+            assert!(left[0] > 0.85 && left[0] < 1.0, "joint {joint}: {left:?}");
+            // Nothing is left once the twitch has stopped the joint.
+            assert!(left.len() < twitch.profile_nm.len(), "joint {joint}: {left:?}");
+        }
+        assert!(impulse.remaining.len() > 20, "an impulse coasts: {} steps", impulse.remaining.len());
+    }
+
+    /// Under the shipped settings, Reacher's CPU network on a short step
+    /// overshoots by less than half an angle step with its efference copy;
+    /// without it, it sends spikes the twitches in flight already cover.
+    #[test]
+    fn the_efference_copy_keeps_a_short_step_from_overshooting() {
+        let tuning = crate::config::shipped().reacher;
+        let overshoot = |copy: bool| {
+            let mut snn = tuning.snn;
+            snn.efference_copy = Some(copy);
+            let mut setup = reacher_setup(reacher_actuation(&snn));
+            setup.tuning.snn = snn;
+            let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+            let target = [0.06, 0.0];
+            let run =
+                run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], 2.0, None, None, &mut |_| {}).unwrap();
+            run.q.iter().map(|q| q[0] - target[0]).fold(f64::MIN, f64::max)
+        };
+        let step = tuning.snn.angle_step_rad;
+        let (with, without) = (overshoot(true), overshoot(false));
+        assert!(with < 0.5 * step, "with the copy: {with} rad past, step {step}");
+        assert!(without > with, "without: {without} rad past, with: {with}");
     }
 
     /// The shipped chip joint stops within one angle step of small targets
