@@ -74,7 +74,7 @@ impl Bench {
         let reacher_snn = SnnController::new(compiler::compile(reacher)?, ctl.reacher.snn);
         let mut jaco_arm = jaco_setup();
         jaco_arm.tuning = ArmTuning { snn: jaco_snn.settings, ..ctl.jaco };
-        let mut reacher_arm = reacher_setup(reacher_actuation(&ctl.reacher.snn));
+        let mut reacher_arm = reacher_setup(reacher_actuation(&ctl.reacher.snn)?);
         reacher_arm.tuning = ArmTuning { snn: reacher_snn.settings, ..ctl.reacher };
         Ok(Bench { ctl, jaco: jaco_arm, reacher: reacher_arm, jaco_snn, reacher_snn })
     }

@@ -34,6 +34,9 @@ pub enum HostError {
     /// A target cannot be reached.
     #[error("{0}")]
     Target(String),
+    /// No torque moves a joint as the settings ask.
+    #[error("{0}")]
+    Calibration(String),
     /// The arm's state stopped being finite: the run is stopped, not written.
     #[error("{0}")]
     Unstable(String),
@@ -338,13 +341,18 @@ pub fn reacher_setup(actuation: Actuation<2>) -> ArmSetup<2> {
     }
 }
 
-/// Reacher's actuation for `snn`'s angle step and twitches, calibrated.
-pub fn reacher_actuation(snn: &SnnSettings) -> Actuation<2> {
+/// Reacher's actuation for `snn`'s angle step and twitches, calibrated;
+/// an error names the setting no torque can meet.
+pub fn reacher_actuation(snn: &SnnSettings) -> Result<Actuation<2>, HostError> {
     let cpu = (snn.angle_step_rad, snn.twitch_ms.unwrap_or(0.0));
     let chip = (snn.angle_step(ControllerKind::SnnChip), snn.chip_twitch_ms.unwrap_or(cpu.1));
-    let cpu_twitch = calibrate_reacher(cpu.0, cpu.1);
-    let chip_twitch = if chip == cpu { cpu_twitch.clone() } else { calibrate_reacher(chip.0, chip.1) };
-    Actuation::Torque { cpu: cpu_twitch, chip: chip_twitch }
+    let named = |key: &'static str| move |e: HostError| HostError::Calibration(format!("reacher.snn.{key}: {e}"));
+    let cpu_twitch = calibrate_reacher(cpu.0, cpu.1).map_err(named("twitch_ms"))?;
+    let chip_twitch = match chip == cpu {
+        true => cpu_twitch.clone(),
+        false => calibrate_reacher(chip.0, chip.1).map_err(named("chip_twitch_ms"))?,
+    };
+    Ok(Actuation::Torque { cpu: cpu_twitch, chip: chip_twitch })
 }
 
 /// The paper's Reacher calibration, per joint, from rest at q = 0 on the
@@ -354,7 +362,9 @@ pub fn reacher_actuation(snn: &SnnSettings) -> Actuation<2> {
 /// steps, at least two) whose every step's torque is solved so that the
 /// joint's speed follows a minimum-jerk bell and is none at the end (the
 /// plant is linear in the torque over one step), scaled by the bisection.
-pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
+/// An error if no scale up to the actuators' 200 N·m leaves a joint the
+/// step on (a twitch long enough that the joints' coupling undoes it).
+pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Result<Twitch<2>, HostError> {
     let arm = arms::reacher();
     let steps = (twitch_ms * 1e-3 / arm.timestep).round() as usize;
     let shape: Vec<[f64; 2]> = if twitch_ms <= 0.0 {
@@ -403,8 +413,16 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
             .collect::<Vec<f64>>()
     };
     let moved = |joint: usize, scale: f64| *path(joint, scale).last().expect("a path has steps");
-    let scale: [f64; 2] = std::array::from_fn(|joint| {
-        let (mut lo, mut hi) = (0.0, 200.0 / shape[0][joint].abs().max(1e-9));
+    let scales: [Result<f64, HostError>; 2] = std::array::from_fn(|joint| {
+        let top = shape.iter().map(|p| p[joint].abs()).fold(1e-9, f64::max);
+        let (mut lo, mut hi) = (0.0, 200.0 / top);
+        if moved(joint, hi) < step_rad {
+            return Err(HostError::Calibration(format!(
+                "no torque within ±200 N·m leaves Reacher's joint {} {step_rad} rad on after a \
+                 {twitch_ms} ms twitch; a shorter twitch calibrates",
+                joint + 1
+            )));
+        }
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
             if moved(joint, mid) < step_rad {
@@ -413,8 +431,10 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
                 hi = mid;
             }
         }
-        0.5 * (lo + hi)
+        Ok(0.5 * (lo + hi))
     });
+    let [s0, s1] = scales;
+    let scale = [s0?, s1?];
     let paths: [Vec<f64>; 2] = std::array::from_fn(|joint| path(joint, scale[joint]));
     let mut remaining: Vec<[f64; 2]> = (0..paths[0].len())
         .map(|k| std::array::from_fn(|joint| 1.0 - paths[joint][k] / paths[joint].last().expect("a path has steps")))
@@ -423,7 +443,7 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Twitch<2> {
     while remaining.last().is_some_and(|r| r.iter().all(|x| x.abs() < 1e-3)) {
         remaining.pop();
     }
-    Twitch { profile_nm: shape.iter().map(|p| [scale[0] * p[0], scale[1] * p[1]]).collect(), remaining }
+    Ok(Twitch { profile_nm: shape.iter().map(|p| [scale[0] * p[0], scale[1] * p[1]]).collect(), remaining })
 }
 
 /// A closed-loop Jaco2 run from `start` towards joint targets `target`.
@@ -808,8 +828,8 @@ mod tests {
     fn a_twitch_moves_the_joint_one_step_and_stops_it() {
         let arm = arms::reacher();
         let step = 0.005;
-        let twitch = calibrate_reacher(step, 100.0);
-        let impulse = calibrate_reacher(step, 0.0);
+        let twitch = calibrate_reacher(step, 100.0).unwrap();
+        let impulse = calibrate_reacher(step, 0.0).unwrap();
         assert_eq!(twitch.profile_nm.len(), 10, "100 ms of 10 ms plant steps");
         assert_eq!(impulse.profile_nm.len(), 1);
         for joint in 0..2 {
@@ -845,8 +865,8 @@ mod tests {
     /// by its end; an impulse's lasts while the joint coasts.
     #[test]
     fn the_copy_of_a_spike_is_what_it_has_still_to_move() {
-        let twitch = calibrate_reacher(0.005, 100.0);
-        let impulse = calibrate_reacher(0.005, 0.0);
+        let twitch = calibrate_reacher(0.005, 100.0).unwrap();
+        let impulse = calibrate_reacher(0.005, 0.0).unwrap();
         for joint in 0..2 {
             let left: Vec<f64> = twitch.remaining.iter().map(|r| r[joint]).collect();
             assert!(left.windows(2).all(|w| w[1] <= w[0]), "joint {joint}: {left:?}");
@@ -866,7 +886,7 @@ mod tests {
         let overshoot = |copy: bool| {
             let mut snn = tuning.snn;
             snn.efference_copy = Some(copy);
-            let mut setup = reacher_setup(reacher_actuation(&snn));
+            let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
             setup.tuning.snn = snn;
             let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
             let target = [0.06, 0.0];
@@ -878,6 +898,18 @@ mod tests {
         let (with, without) = (overshoot(true), overshoot(false));
         assert!(with < 0.5 * step, "with the copy: {with} rad past, step {step}");
         assert!(without > with, "without: {without} rad past, with: {with}");
+    }
+
+    /// A twitch too long for the coupled joints to keep the step is refused
+    /// with the setting named, not calibrated to the actuators' limit.
+    #[test]
+    fn a_twitch_no_torque_can_calibrate_is_refused() {
+        let e = calibrate_reacher(0.003, 400.0).unwrap_err().to_string();
+        assert!(e.contains("joint 2") && e.contains("400 ms twitch"), "{e}");
+        let mut snn = crate::config::shipped().reacher.snn;
+        snn.twitch_ms = Some(400.0);
+        let e = reacher_actuation(&snn).unwrap_err().to_string();
+        assert!(e.starts_with("reacher.snn.twitch_ms: "), "{e}");
     }
 
     /// The shipped chip joint stops within one angle step of small targets

@@ -81,7 +81,7 @@ fn reacher_calibration_and_torque_increments() {
     // The paper's calibration: the torque impulse that moves a joint by the
     // angle step. Armature dominates and damping is 1 N·m·s, so it is close
     // to Δθ · b / dt = 0.002 · 1 / 0.01 = 0.2 N·m.
-    let twitch = calibrate_reacher(0.002, 0.0);
+    let twitch = calibrate_reacher(0.002, 0.0).unwrap();
     assert_eq!(twitch.profile_nm.len(), 1, "one plant step: the paper's impulse");
     for tau in twitch.profile_nm[0] {
         assert!((tau - 0.2).abs() < 0.01, "{tau}");

@@ -253,5 +253,5 @@ pub fn reacher_torque_per_spike(angle_step_rad: Option<f64>) -> PyResult<[f64; 2
     if !(step.is_finite() && step > 0.0 && step < 1.0) {
         return Err(PyValueError::new_err(format!("angle_step_rad must be in (0, 1) rad, not {step}")));
     }
-    Ok(host::run::calibrate_reacher(step, 0.0).profile_nm[0])
+    Ok(host::run::calibrate_reacher(step, 0.0).map_err(|e| PyValueError::new_err(e.to_string()))?.profile_nm[0])
 }

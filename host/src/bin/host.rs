@@ -339,7 +339,7 @@ fn run(cli: Cli) -> Result<()> {
         ArmName::Reacher => {
             let setup = host::run::ArmSetup {
                 tuning: ctl.reacher,
-                ..host::run::reacher_setup(host::run::reacher_actuation(&ctl.reacher.snn))
+                ..host::run::reacher_setup(host::run::reacher_actuation(&ctl.reacher.snn)?)
             };
             let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
             let ik = host::targets::reacher_ik;
