@@ -418,8 +418,8 @@ pub fn calibrate_reacher(step_rad: f64, twitch_ms: f64) -> Result<Twitch<2>, Hos
         let (mut lo, mut hi) = (0.0, 200.0 / top);
         if moved(joint, hi) < step_rad {
             return Err(HostError::Calibration(format!(
-                "no torque within ±200 N·m leaves Reacher's joint {} {step_rad} rad on after a \
-                 {twitch_ms} ms twitch; a shorter twitch calibrates",
+                "no torque within ±200 N·m moves Reacher's joint {} by {step_rad:.4} rad and keeps it \
+                 there with a {twitch_ms} ms twitch; a shorter twitch calibrates",
                 joint + 1
             )));
         }
