@@ -1,6 +1,6 @@
 //! The compiler on real files: every shipped netlist compiles to its
-//! resource figures (the paper's, and Jaco's joint with its fine motor
-//! units) and runs on the emulator; every bad netlist in
+//! resource figures (the paper's joint with two fine motor units) and runs
+//! on the emulator; every bad netlist in
 //! `tests/bad/` fails with the error its first line expects, at its line and
 //! column.
 
@@ -15,10 +15,10 @@ fn shipped_netlists_dir() -> std::path::PathBuf {
 
 #[test]
 fn shipped_netlists_have_their_resources() {
-    // Reacher's are the paper's; Jaco's joint adds two fine motor units and
-    // their four connections to the paper's 10 compartments and 8 connections.
+    // Both joint networks add two fine motor units and their four
+    // connections to the paper's 10 compartments and 8 connections.
     for (name, cx, connections) in
-        [("one_joint", 12, 12), ("reacher_joint", 10, 8), ("reacher", 20, 18), ("jaco", 72, 90)]
+        [("one_joint", 12, 12), ("reacher_joint", 12, 12), ("reacher", 24, 26), ("jaco", 72, 90)]
     {
         let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
         let r = report(&c.image);
@@ -34,8 +34,8 @@ fn shipped_netlists_run_on_the_chip() {
         // Round trip through the file format, as `netlist compile` + `chipemu run` do.
         let image = chip::Image::from_bytes(&c.image.to_bytes()).unwrap();
         let mut chip = Chip::new(&image, &SnipRegistry::builtin()).unwrap();
-        // Drive every ePPC− port: the extensors (and Jaco's fine extensors)
-        // must fire, the flexors stay silent.
+        // Drive every ePPC− port: the extensors and the fine extensors must
+        // fire, the flexors stay silent.
         for port in chip.bias_ports().to_vec() {
             let mant = if port.name.ends_with("eppc_neg") { 600 } else { 0 };
             chip.set_bias(port.cx, chip::types::BiasMant::new(mant).unwrap(), chip::types::BiasExp::new(4).unwrap())
@@ -45,7 +45,7 @@ fn shipped_netlists_run_on_the_chip() {
         for probe in chip.spike_probes().to_vec() {
             let n = chip.spike_count(probe.cx).unwrap();
             let is = |m: &str| probe.name.ends_with(&format!(".{m}")) || probe.name == m;
-            if is("e") || is("eppc_neg") || (name != "reacher" && is("e_fine")) {
+            if is("e") || is("eppc_neg") || is("e_fine") {
                 assert!(n > 0, "{name}: {} never fired", probe.name);
             } else {
                 assert_eq!(n, 0, "{name}: {} fired without drive", probe.name);

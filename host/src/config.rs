@@ -79,6 +79,7 @@ impl Controllers {
                 ("snn.cpu.w_fine", s.cpu.w_fine),
                 ("snn.cpu.fine_refractory_ms", s.cpu.fine_refractory_ms),
                 ("snn.cpu.error_deadband_rad", s.cpu.error_deadband_rad),
+                ("snn.encoding.error_deadband_rad", s.encoding.error_deadband_rad),
             ];
             if let Some((k, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
                 return Err(format!("{arm}.{k} = {v} must not be negative"));
@@ -153,7 +154,10 @@ mod tests {
             (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
             (set("chip_angle_step_rad", "0"), "jaco.snn.chip_angle_step_rad = 0 must be positive"),
             (set("fine_refractory_ms", "-5.0"), "jaco.snn.cpu.fine_refractory_ms = -5 must not be negative"),
-            (set("error_deadband_rad", "-0.001"), "reacher.snn.cpu.error_deadband_rad = -0.001 must not be negative"),
+            (
+                set("error_deadband_rad", "-0.001"),
+                "reacher.snn.encoding.error_deadband_rad = -0.001 must not be negative",
+            ),
             (
                 SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\ntwitch_ms = 100\n"),
                 "jaco.snn.twitch_ms = 100: Jaco's spikes are angle increments",

@@ -70,6 +70,11 @@ pub struct Encoding {
     pub velocity_gain: f64,
     /// Largest bias (the PPC's saturation).
     pub max_bias: f64,
+    /// Errors within this of the target drive no ePPC (ours; 0 by
+    /// default): with twitches and an efference copy, the last fraction of
+    /// an angle step is better left than overshot by the next spike.
+    #[serde(default)]
+    pub error_deadband_rad: f64,
     /// Integer units per voltage unit (the compiled image's scale, set
     /// when the image is compiled, not configured).
     #[serde(skip, default = "unit_scale")]
@@ -92,6 +97,7 @@ impl Encoding {
     /// the velocity; the pair of each is mutually exclusive (paper §II-B).
     pub fn joint(&self, p: &JointPorts, theta: f64, target: f64, velocity: f64) -> [BiasEntry; 4] {
         let e = theta - target;
+        let e = e.signum() * (e.abs() - self.error_deadband_rad).max(0.0);
         [
             self.entry(p.eppc_pos, self.error_gain * e),
             self.entry(p.eppc_neg, -self.error_gain * e),
@@ -149,7 +155,8 @@ mod tests {
             f: vec![1, 2],
         };
         assert_eq!(p.motor(&[3, 1, 2]), (3, 3), "units of one side add");
-        let enc = Encoding { error_gain: 1.0, velocity_gain: 0.1, max_bias: 0.5, scale: 1024.0 };
+        let enc =
+            Encoding { error_gain: 1.0, velocity_gain: 0.1, max_bias: 0.5, error_deadband_rad: 0.0, scale: 1024.0 };
         let [ep, en, dp, dn] = enc.joint(&p, 1.0, 1.2, -2.0);
         assert_eq!((ep.mant, en.mant), (0, 205)); // θ < θ_d: only ePPC⁻, 0.2 · 1024
         assert_eq!((dp.mant, dn.mant), (0, 205)); // decreasing: only dPPC⁻

@@ -484,21 +484,25 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          driven by a step target peaks early and tails off (a continuous, \
          critically damped second-order loop scores −0.37 by the same measure). \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
-         step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 20 mrad), so a \
+         step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 6.5 mrad), so a \
          spiking controller that ends within one step may never enter it. \
-         Reacher's chip network fails its holds for a reason of the arm: each of \
-         its motor spikes is the paper's calibrated torque impulse, which sets a \
-         joint moving at about 0.02 rad/s, and the joint coasts the angle step \
-         out over about a second (its armature over its damping), so the last \
-         corrections of a movement still move the end effector during the hold, \
-         by up to 4 mm a spike. Reacher's CPU network drives the arm with \
-         twitches instead (ours): each spike moves its joint one angle step \
-         along a 200 ms minimum-jerk path and stops it, so the arm is still \
-         once the network is. Its error neurons see each joint where the \
-         twitches already under way will leave it (an efference copy, ours), \
-         so the network sends no spike that those in flight already cover: \
-         without the copy its worst held-out step overshot by a whole angle \
-         step.\n",
+         Both of Reacher's networks drive the arm with twitches (ours): each \
+         spike moves its joint one angle step along a 200 ms minimum-jerk path \
+         and stops it, so the arm is still once the network is. The paper's \
+         calibrated torque impulse sets a joint moving at about 0.02 rad/s, \
+         and the joint coasts the angle step out over about a second (its \
+         armature over its damping); with impulses the chip network failed 16 \
+         of these 28 holds, moving the end effector by up to 4 mm a spike. The \
+         networks' error neurons see each joint where the twitches already \
+         under way will leave it (an efference copy, ours), so they send no \
+         spike that those in flight already cover: without the copy the CPU \
+         network's worst held-out step overshot by a whole angle step. The \
+         chip network needed more than the copy: its facilitation module \
+         turned one lone ePPC spike into about 15 E spikes, 15 angle steps \
+         of overshoot, so (as on Jaco's chip) it takes a weaker \
+         facilitation input, a stronger ePPC gain and fine motor units, and \
+         its bias encoding has an error deadband of about half an angle step \
+         (compiler/netlists/reacher_joint.toml says why).\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
     );
@@ -675,10 +679,10 @@ joint network for both arms). The search is \
 [--controllers FILE] [--steps-per-joint K] [--reaches R]`: a seeded (1+1) \
 evolution strategy on log-scaled parameters. For Jaco it covers the two angle steps (the CPU network's and \
 the chip's), the chip's bias encoding, the CPU network's gains and weights \
-(its fine units' included), and the chip network's PPC and facilitation-leaf decays and its four weights \
-(each candidate is compiled); for Reacher, the angle step behind the \
-calibration, the CPU network (PSI included), the chip's bias encoding and the \
-chip network's decays and weights, the last two judged on the movement \
+(its fine units' included), and the chip network's PPC and facilitation-leaf decays and its five weights \
+(the fine units' included; each candidate is compiled); for Reacher, the angle step behind the \
+calibration, the CPU network (PSI included), the chip's angle step, its bias encoding (the \
+error deadband included) and the chip network's decays and weights, the last two judged on the movement \
 suite's tuning split, never its held-out one. Each candidate runs the \
 real experiments above; the loss is zero when every acceptance criterion \
 holds with a margin (Table I within 8 %, jerk ratio ≤ 0.7, ablation jerk \
@@ -715,7 +719,9 @@ and the chip's velocity gain to 0.5 (a hand sweep showed that its overshoot \
 came from weak braking of a torque-driven arm), then ran `--samples 2000 \
 --seed 1` and `--samples 1000 --seed 2`. Both arms' losses include the spiking \
 controllers on the movement suite's tuning split (overshoot, final distance, \
-rest motion and spikes, settling); Jaco's last search was `--samples 300 \
+rest motion and spikes, settling; since the last search below also each \
+step's final error beyond one angle step, and each reach's filtered peak \
+jerk and LDLJ against the OSC's on the same reach); Jaco's last search was `--samples 300 \
 --seed 1` with the joint baseline's gains kept. Last, the CPU network's PPCs \
 came to take rectified currents, as the chip's biases already were (a \
 converter's rate cannot go below zero; before, the silent side of a pair \
@@ -735,7 +741,16 @@ section 7), then a twitch whose speed is a minimum-jerk bell instead of \
 constant, lasting 200 ms instead of 100 ms (smoother than the OSC on 18 \
 instead of 15 of the 20 tuning reaches). A `--samples 1500 --seed 1` \
 search from there lowered the loss but passed fewer of the tuning split's \
-criteria, and was not kept.";
+criteria, and was not kept. Then Reacher's chip network moved to the \
+same twitches and efference copy, with the changes section 7 describes \
+(the fine units, a weaker facilitation input, a stronger ePPC gain, an \
+error deadband of about half a step); from a hand start (chip angle step \
+5 mrad, ePPC gain 1.79, deadband 2.5 mrad, facilitation weight 0.0021, \
+fine weight 0.4) `--samples 600 --seed 1` without the fine units and \
+`--samples 1000 --seed 1` with them, of which only the chip's values were \
+kept (its angle step, now 6.5 mrad, its encoding and its network). On the \
+tuning split it then passed 7 of the 8 criteria, against 5 with the \
+impulses.";
 
 #[cfg(test)]
 mod tests {

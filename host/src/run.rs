@@ -130,6 +130,16 @@ impl SnnSettings {
         }
     }
 
+    /// How long a Reacher spike of `controller`'s network twitches, ms (0:
+    /// the paper's one-step impulse).
+    pub fn twitch_ms(&self, controller: ControllerKind) -> f64 {
+        let cpu = self.twitch_ms.unwrap_or(0.0);
+        match controller {
+            ControllerKind::SnnChip => self.chip_twitch_ms.unwrap_or(cpu),
+            _ => cpu,
+        }
+    }
+
     /// Whether `controller`'s network sees the joints through an efference
     /// copy ([`SnnSettings::efference_copy`]).
     pub fn efference_copy(&self, controller: ControllerKind) -> bool {
@@ -344,8 +354,9 @@ pub fn reacher_setup(actuation: Actuation<2>) -> ArmSetup<2> {
 /// Reacher's actuation for `snn`'s angle step and twitches, calibrated;
 /// an error names the setting no torque can meet.
 pub fn reacher_actuation(snn: &SnnSettings) -> Result<Actuation<2>, HostError> {
-    let cpu = (snn.angle_step_rad, snn.twitch_ms.unwrap_or(0.0));
-    let chip = (snn.angle_step(ControllerKind::SnnChip), snn.chip_twitch_ms.unwrap_or(cpu.1));
+    let of = |kind| (snn.angle_step(kind), snn.twitch_ms(kind));
+    let full = crate::snn_cpu::Ablation { psi: false, facilitation: false };
+    let (cpu, chip) = (of(ControllerKind::SnnCpu(full)), of(ControllerKind::SnnChip));
     let named = |key: &'static str| move |e: HostError| HostError::Calibration(format!("reacher.snn.{key}: {e}"));
     let cpu_twitch = calibrate_reacher(cpu.0, cpu.1).map_err(named("twitch_ms"))?;
     let chip_twitch = match chip == cpu {

@@ -11,7 +11,7 @@ use compiler::netlist::{Dynamics, Network, Node, Weight};
 
 use crate::config::Controllers;
 use crate::experiment::{self as ex, Bench};
-use crate::run::HostError;
+use crate::run::{ControllerKind, HostError};
 use crate::suite;
 use crate::targets::unit;
 
@@ -30,7 +30,7 @@ enum Target {
 }
 
 /// The chip network's searched parameters, in one_joint.toml's terms.
-const NETLIST: [(&str, Target); 7] = [
+const NETLIST: [(&str, Target); 8] = [
     ("tau_v_ms of eppc_pos, eppc_neg", Target::TauV(&["eppc_pos", "eppc_neg"])),
     ("tau_v_ms of dppc_pos, dppc_neg", Target::TauV(&["dppc_pos", "dppc_neg"])),
     ("tau_v_ms of fac_e_leaf, fac_f_leaf", Target::TauV(&["fac_e_leaf", "fac_f_leaf"])),
@@ -41,6 +41,7 @@ const NETLIST: [(&str, Target); 7] = [
     ("weight fac_e_root → e, fac_f_root → f", Target::Weight(&[("fac_e_root", "e"), ("fac_f_root", "f")])),
     ("weight dppc_neg → e, dppc_pos → f", Target::Weight(&[("dppc_neg", "e"), ("dppc_pos", "f")])),
     ("|weight| e → f, f → e (inhibitory)", Target::Weight(&[("e", "f"), ("f", "e")])),
+    ("weight eppc_neg → e_fine, eppc_pos → f_fine", Target::Weight(&[("eppc_neg", "e_fine"), ("eppc_pos", "f_fine")])),
 ];
 
 /// (instance prefix, local name) of a full population name.
@@ -144,10 +145,11 @@ macro_rules! netlist_knobs {
             knob!($field[0], 20.0, 2000.0),
             knob!($field[1], 20.0, 2000.0),
             knob!($field[2], 5.0, 200.0),
-            knob!($field[3], 0.01, 2.0),
+            knob!($field[3], 0.001, 2.0),
             knob!($field[4], 0.1, 4.0),
             knob!($field[5], 0.05, $brake_hi),
             knob!($field[6], 0.05, 4.0),
+            knob!($field[7], 0.1, 1.0),
         ]
     };
 }
@@ -187,8 +189,16 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.cpu.w_brake", 0.1, 10.0, reacher.snn.cpu.w_brake),
             knob!("reacher.snn.cpu.w_psi", 0.2, 5.0, reacher.snn.cpu.w_psi),
             knob!("reacher.snn.cpu.u_psi", 0.005, 0.1, reacher.snn.cpu.u_psi),
-            knob!("reacher.snn.encoding.error_gain", 0.05, 1.0, reacher.snn.encoding.error_gain),
+            knob!("reacher.snn.encoding.error_gain", 0.05, 5.0, reacher.snn.encoding.error_gain),
             knob!("reacher.snn.encoding.velocity_gain", 0.005, 5.0, reacher.snn.encoding.velocity_gain),
+            knob!("reacher.snn.encoding.error_deadband_rad", 0.0005, 0.01, reacher.snn.encoding.error_deadband_rad),
+            Knob {
+                name: "reacher.snn.chip_angle_step_rad",
+                lo: 0.002,
+                hi: 0.02,
+                get: |c| c.ctl.reacher.snn.angle_step(crate::run::ControllerKind::SnnChip),
+                set: |c, v| c.ctl.reacher.snn.chip_angle_step_rad = Some(v),
+            },
         ]
         .into_iter()
         .chain(netlist_knobs!(reacher_chip, 6.0))
@@ -209,18 +219,39 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 /// How far the spiking controllers (chip and CPU) are from the movement
 /// suite's acceptance on `arm`'s *tuning* split (never the held-out one):
 /// overshoot ≤ 2 %, within 5 mm by the end of the movement window, still
-/// and silent in the hold, and settled in the 2 % band soon.
+/// and silent in the hold, a step's joint within one angle step of its
+/// target, a reach smoother than the OSC's (filtered peak jerk and LDLJ,
+/// with a margin), and settled in the 2 % band soon.
 fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> {
-    let kinds = [crate::run::ControllerKind::SnnChip, suite::CONTROLLERS[2]];
+    let osc = ControllerKind::Pid;
+    let kinds = [ControllerKind::SnnChip, suite::CONTROLLERS[2], osc];
     let (rows, _) = suite::run_split(b, arm, suite::Split::Tune, size, &kinds, &mut |_| {})?;
+    let snn = match arm {
+        Arm::Jaco => b.ctl.jaco.snn,
+        Arm::Reacher => b.ctl.reacher.snn,
+    };
+    let angle_step =
+        |name: &str| kinds.iter().find(|k| k.name() == name).map_or(snn.angle_step_rad, |&k| snn.angle_step(k));
+    let reference = |movement: &str| rows.iter().find(|o| o.controller == osc.name() && o.movement == movement);
     Ok(rows
         .iter()
+        .filter(|r| r.controller != osc.name())
         .map(|r| {
+            let short =
+                if r.movement.starts_with("step") { r.final_error_rad - angle_step(&r.controller) } else { 0.0 };
+            let rougher = match reference(&r.movement) {
+                Some(o) if r.movement.starts_with("reach") => {
+                    (r.peak_jerk / o.peak_jerk - 0.8).max(0.0) + (o.ldlj + 0.2 - r.ldlj).max(0.0)
+                }
+                _ => 0.0,
+            };
             0.1 * (r.overshoot_pct - 2.0).max(0.0)
+                + 20.0 * short.max(0.0)
                 + 200.0 * (r.final_distance_m - 0.005).max(0.0)
                 + 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0)
                 + 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0)
                 + 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S)
+                + 0.5 * rougher
         })
         .sum())
 }

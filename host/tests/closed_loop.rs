@@ -86,8 +86,10 @@ fn reacher_calibration_and_torque_increments() {
     for tau in twitch.profile_nm[0] {
         assert!((tau - 0.2).abs() < 0.01, "{tau}");
     }
-    let setup = reacher_setup(host::run::Actuation::Torque { cpu: twitch.clone(), chip: twitch });
-    let snn = compile_controller(None, "reacher", &host::config::shipped().reacher).unwrap();
+    // The loop, with the shipped actuation (the chip network's twitches).
+    let shipped = host::config::shipped().reacher;
+    let setup = reacher_setup(host::run::reacher_actuation(&shipped.snn).unwrap());
+    let snn = compile_controller(None, "reacher", &shipped).unwrap();
     let mut link = embedded(&snn.image).unwrap();
     let rec = run_schedule(
         &setup,
@@ -101,8 +103,9 @@ fn reacher_calibration_and_torque_increments() {
     )
     .unwrap();
     let q1: Vec<f64> = rec.q.iter().map(|q| q[0]).collect();
-    // The loop drives the joint to its target and keeps it near.
-    assert!(q1.iter().any(|&q| (q - 0.5).abs() < 0.05), "the shoulder reached its target");
-    assert!(q1.iter().all(|&q| q < 1.0), "and stayed near it");
+    // The loop drives the joint to its target and keeps it there.
+    let step = shipped.snn.angle_step(ControllerKind::SnnChip);
+    assert!(q1.iter().all(|&q| q < 0.5 * 1.02), "no more than 2 % overshoot");
+    assert!((q1[q1.len() - 1] - 0.5).abs() <= step, "the shoulder ends within one angle step of its target");
     assert_eq!(rec.t.len(), 301, "10 ms plant steps");
 }
