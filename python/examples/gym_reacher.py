@@ -5,12 +5,17 @@ emulated chip, through `chipemu serve` and the Python link client.
     python python/examples/gym_reacher.py --board reacher [--episodes 3]
 
 Every environment step (20 ms) the loop turns the joint errors and
-velocities into PPC biases (the host's encoding and gains from the shipped
-controllers), sends one bias frame that runs 20 chip steps of 1 ms, and
-turns the returned E/F spike counts into torques: each spike is the
-calibrated torque impulse of `host run --arm reacher`, spread over the
-environment step. The target is reached through the arm's inverse
-kinematics.
+velocities into PPC biases (the host's encoding, gains and error deadband
+from the shipped controllers), sends one bias frame that runs 20 chip steps
+of 1 ms, and turns the returned motor spikes into torques as `host run --arm
+reacher` does: each spike is a twitch, a calibrated torque profile that
+moves its joint one angle step and stops it there. The error the network
+sees counts the twitches still under way (an efference copy). The target is
+reached through the arm's inverse kinematics.
+
+Gymnasium holds each action for two 10 ms MuJoCo steps, so each twitch's
+torques are averaged in pairs; the arm ends within a few mm of where the
+host's plant would put it.
 """
 
 import argparse
@@ -25,7 +30,11 @@ import numpy as np
 import chipemu
 
 STEPS_PER_FRAME = 20  # chip steps of 1 ms per 20 ms environment step
-CALIBRATION_STEP_S = 0.01  # the calibrated torque acts over one 10 ms plant step
+JOINTS = ("shoulder", "elbow")
+# The motor units of each joint (compiler/netlists/reacher_joint.toml): each
+# spike moves the joint one angle step up (extensor) or down (flexor).
+EXTENSOR = ("e", "e_fine")
+FLEXOR = ("f", "f_fine")
 LINKS = (0.1, 0.11)  # Reacher's link lengths, m
 
 
@@ -44,6 +53,17 @@ def ik(x, y, q):
     return best
 
 
+def per_env_step(twitch, plant_steps):
+    """A twitch's torques, held `plant_steps` MuJoCo steps each (their mean),
+    and the fraction of the step still to move at the end of each."""
+    torque, remaining = twitch["torque_nm"], twitch["remaining"]
+    n = -(-max(len(torque), len(remaining)) // plant_steps)
+    pad = lambda a: np.vstack([a, np.zeros((n * plant_steps - len(a), 2))])
+    held = pad(torque).reshape(n, plant_steps, 2).mean(axis=1)
+    left = pad(remaining)[plant_steps - 1 :: plant_steps]
+    return held, left
+
+
 def bias(value, scale, max_bias):
     """A bias in voltage units as (mantissa, exponent), as the host encodes it."""
     b = min(max(value, 0.0), max_bias) * scale
@@ -58,15 +78,18 @@ def main():
     p.add_argument("--board", default="reacher")
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seconds", type=int, default=6, help="per episode (the chip's E/F rates cap the speed)")
+    p.add_argument("--seconds", type=int, default=4, help="per episode")
     a = p.parse_args()
 
     image = chipemu.shipped("reacher")
     scale = image.report()["scale"]
     enc = chipemu.controllers()["reacher"]["snn"]["encoding"]
-    per_spike = chipemu.reacher_torque_per_spike()  # N·m over one 10 ms plant step
+    twitch = chipemu.reacher_twitch()  # the chip network's angle step and twitch
     env = gym.make("Reacher-v5")
     gear = env.unwrapped.model.actuator_gear[:, 0]
+    plant_steps = round(env.unwrapped.dt / twitch["dt_s"])
+    held, left = per_env_step(twitch, plant_steps)
+    step = twitch["angle_step_rad"]
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "reacher.img"
         image.save(str(path))
@@ -79,12 +102,17 @@ def main():
             link.reset()
             data = env.unwrapped.data
             goal = ik(*env.unwrapped.get_body_com("target")[:2], data.qpos[:2])
+            # Per coming environment step: the torque of the twitches under
+            # way, and the angle they still have to move after it.
+            torque_due = np.zeros((len(held), 2))
+            angle_due = np.zeros((len(left) + 1, 2))
             dist = []
             for _ in range(a.seconds * 50):
-                q, qd = data.qpos[:2], data.qvel[:2]
+                q, qd = data.qpos[:2] + angle_due[0], data.qvel[:2]
                 mant, exp = {}, {}
-                for j, name in enumerate(("shoulder", "elbow")):
+                for j, name in enumerate(JOINTS):
                     e = q[j] - goal[j]
+                    e = math.copysign(max(abs(e) - enc["error_deadband_rad"], 0.0), e)
                     for port, value in ((f"{name}.eppc_pos", enc["error_gain"] * e),
                                         (f"{name}.eppc_neg", -enc["error_gain"] * e),
                                         (f"{name}.dppc_pos", enc["velocity_gain"] * qd[j]),
@@ -94,9 +122,13 @@ def main():
                 counts = link.exchange([mant[n] for n in ports], exp=[exp[n] for n in ports], steps=STEPS_PER_FRAME)
                 frames.append(time.perf_counter() - t)
                 spikes = dict(zip(probes, counts))
-                torque = np.array([(int(spikes[f"{n}.e"]) - int(spikes[f"{n}.f"])) * per_spike[j]
-                                   for j, n in enumerate(("shoulder", "elbow"))]) * CALIBRATION_STEP_S / env.unwrapped.dt
-                obs, _, _, _, _ = env.step(np.clip(torque / gear, -1, 1))
+                net = np.array([sum(int(spikes[f"{n}.{u}"]) for u in EXTENSOR)
+                                - sum(int(spikes[f"{n}.{u}"]) for u in FLEXOR) for n in JOINTS])
+                torque_due += net * held
+                angle_due[1:] += net * step * left
+                obs, _, _, _, _ = env.step(np.clip(torque_due[0] / gear, -1, 1))
+                torque_due = np.vstack([torque_due[1:], np.zeros((1, 2))])
+                angle_due = np.vstack([angle_due[1:], np.zeros((1, 2))])
                 dist.append(float(np.linalg.norm(obs[8:10])))
             print(f"episode {ep}: distance to target {100 * dist[0]:.1f} cm → {100 * dist[-1]:.2f} cm after {a.seconds} s")
         del link

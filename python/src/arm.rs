@@ -241,17 +241,38 @@ pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Boun
     to_py(py, &load_controllers(path)?)
 }
 
-/// Reacher's torque impulse per E/F spike, N·m over one 10 ms plant step,
-/// per joint: the paper's calibration, as `host run --arm reacher` drives
-/// the arm with the chip network's spikes (for its shipped angle step, or
-/// `angle_step_rad`).
+/// What one E/F spike of Reacher's network does to its joint, as `host run
+/// --arm reacher` drives the arm (the chip network's shipped angle step and
+/// twitch, or `angle_step_rad` and `twitch_ms`; `twitch_ms = 0` is the
+/// paper's one-step impulse). Returns a dict: `dt_s` (the plant step),
+/// `torque_nm` (steps, 2): per plant step from the spike's, the torque on
+/// the spiking joint, and `remaining` (steps, 2): the fraction of the angle
+/// step the joint has still to move after that step (an efference copy).
 #[pyfunction]
-#[pyo3(signature = (angle_step_rad = None))]
-pub fn reacher_torque_per_spike(angle_step_rad: Option<f64>) -> PyResult<[f64; 2]> {
+#[pyo3(signature = (angle_step_rad = None, twitch_ms = None))]
+pub fn reacher_twitch<'py>(
+    py: Python<'py>,
+    angle_step_rad: Option<f64>,
+    twitch_ms: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let shipped = host::config::shipped().reacher.snn;
-    let step = angle_step_rad.unwrap_or(shipped.angle_step(host::run::ControllerKind::SnnChip));
+    let step = angle_step_rad.unwrap_or(shipped.angle_step(ControllerKind::SnnChip));
+    let twitch = twitch_ms.unwrap_or(shipped.twitch_ms(ControllerKind::SnnChip));
     if !(step.is_finite() && step > 0.0 && step < 1.0) {
         return Err(PyValueError::new_err(format!("angle_step_rad must be in (0, 1) rad, not {step}")));
     }
-    Ok(host::run::calibrate_reacher(step, 0.0).map_err(|e| PyValueError::new_err(e.to_string()))?.profile_nm[0])
+    let max = host::config::MAX_TWITCH_MS;
+    if !(0.0..=max).contains(&twitch) {
+        return Err(PyValueError::new_err(format!("twitch_ms must be in 0..={max} ms, not {twitch}")));
+    }
+    let t =
+        py.detach(|| host::run::calibrate_reacher(step, twitch)).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let rows = |v: &[[f64; 2]]| Array2::from_shape_fn((v.len(), 2), |(k, j)| v[k][j]).into_pyarray(py);
+    let d = PyDict::new(py);
+    d.set_item("dt_s", plant::arms::reacher().timestep)?;
+    d.set_item("angle_step_rad", step)?;
+    d.set_item("twitch_ms", twitch)?;
+    d.set_item("torque_nm", rows(&t.profile_nm))?;
+    d.set_item("remaining", rows(&t.remaining))?;
+    Ok(d)
 }

@@ -70,3 +70,22 @@ def test_run_checks_its_arguments():
         chipemu.run(controller="pid", ablate=["psi"])
     r = chipemu.run(arm="reacher", controller="snn-cpu", targets=[0.3, 0.1], seconds=0.5)
     assert r["q"].shape[1] == 2
+
+
+def test_reacher_twitch_moves_one_angle_step():
+    shipped = chipemu.controllers()["reacher"]["snn"]
+    t = chipemu.reacher_twitch()
+    assert t["angle_step_rad"] == shipped["chip_angle_step_rad"] and t["dt_s"] == 0.01
+    steps = round(t["twitch_ms"] / 10)
+    assert t["torque_nm"].shape == (steps, 2)
+    rem = t["remaining"]
+    assert rem.shape[1] == 2 and np.all((rem >= -1e-3) & (rem <= 1.0))
+    assert np.all(np.diff(rem, axis=0) <= 1e-9), "the joint only moves on, towards the step"
+    assert np.abs(rem[-1]).max() < 0.01, "and ends it"
+    impulse = chipemu.reacher_twitch(angle_step_rad=0.002, twitch_ms=0)
+    assert impulse["torque_nm"].shape == (1, 2)
+    np.testing.assert_allclose(impulse["torque_nm"][0], 0.2, atol=0.01)  # Δθ · damping / dt
+    with pytest.raises(ValueError, match="400 ms twitch"):
+        chipemu.reacher_twitch(twitch_ms=400)
+    with pytest.raises(ValueError, match="angle_step_rad"):
+        chipemu.reacher_twitch(angle_step_rad=float("nan"))
