@@ -48,6 +48,7 @@ pub enum Arm {
 }
 
 /// Both arms' controllers, compiled once.
+#[derive(Clone)]
 pub struct Bench {
     /// The parameters in use.
     pub ctl: Controllers,
@@ -77,6 +78,18 @@ impl Bench {
         let mut reacher_arm = reacher_setup(reacher_actuation(&ctl.reacher.snn)?);
         reacher_arm.tuning = ArmTuning { snn: reacher_snn.settings, ..ctl.reacher };
         Ok(Bench { ctl, jaco: jaco_arm, reacher: reacher_arm, jaco_snn, reacher_snn })
+    }
+
+    /// The same bench with every controller following `reference`.
+    pub fn with_reference(mut self, reference: crate::reference::Reference) -> Self {
+        self.jaco.reference = reference;
+        self.reacher.reference = reference;
+        self
+    }
+
+    /// What the controllers follow towards each target.
+    pub fn reference(&self) -> crate::reference::Reference {
+        self.jaco.reference
     }
 
     /// One Jaco run (snn-chip through a fresh embedded link).

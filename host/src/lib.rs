@@ -11,6 +11,7 @@ pub mod experiment;
 pub mod metrics;
 pub mod parallel;
 pub mod plots;
+pub mod reference;
 pub mod replay_cli;
 pub mod results;
 pub mod run;

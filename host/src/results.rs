@@ -33,7 +33,8 @@ pub struct Results {
     pub resources: Resources,
     /// The acceptance checks.
     pub checks: Vec<Check>,
-    /// Experiment 7: the movement suite's held-out split, per arm.
+    /// Experiment 7: the movement suite's held-out split, per arm, toward
+    /// step targets; then (section 8) toward a minimum-jerk reference.
     pub held_out: Vec<HeldOut>,
     /// The parameters the runs used.
     pub parameters: crate::config::Controllers,
@@ -44,6 +45,10 @@ pub struct Results {
 pub struct HeldOut {
     /// The arm.
     pub arm: String,
+    /// What every controller followed towards each target.
+    pub reference: crate::reference::Reference,
+    /// The directory of its suite.json and figure, under the page's.
+    pub dir: String,
     /// Movements in the split.
     pub movements: usize,
     /// Per controller: metric → median / 90th percentile / worst.
@@ -86,21 +91,31 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     let (human_d, human) = ex::human(bench)?;
     log("experiment 5: Jaco multi-point movement");
     let (multi_d, multipoint) = ex::multipoint(bench)?;
-    log("experiment 7: the movement suite's held-out split");
+    log("experiment 7: the movement suite's held-out split, toward steps and toward a minimum-jerk reference");
     let mut held_out = Vec::new();
-    for (arm, name) in [(suite::Arm::Jaco, "jaco"), (suite::Arm::Reacher, "reacher")] {
-        let dir = out.join(format!("suite_{name}"));
-        let s = suite::run(
-            bench,
-            arm,
-            suite::Split::HeldOut,
-            suite::Size::DEFAULT,
-            &suite::CONTROLLERS,
-            &dir,
-            &mut |_| {},
-        )?;
-        let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
-        held_out.push(HeldOut { arm: name.into(), movements, summary: s.summary, acceptance: s.acceptance });
+    let planned = bench.clone().with_reference(crate::reference::MIN_JERK);
+    for (bench, tail) in [(bench, ""), (&planned, "_min_jerk")] {
+        for (arm, name) in [(suite::Arm::Jaco, "jaco"), (suite::Arm::Reacher, "reacher")] {
+            let dir = format!("suite_{name}{tail}");
+            let s = suite::run(
+                bench,
+                arm,
+                suite::Split::HeldOut,
+                suite::Size::DEFAULT,
+                &suite::CONTROLLERS,
+                &out.join(&dir),
+                &mut |_| {},
+            )?;
+            let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
+            held_out.push(HeldOut {
+                arm: name.into(),
+                reference: s.reference,
+                dir,
+                movements,
+                summary: s.summary,
+                acceptance: s.acceptance,
+            });
+        }
     }
     let r = bench.jaco_resources();
     let reduction = |k: usize| 100.0 * (1.0 - smoothness[k].peak_jerk / smoothness[0].peak_jerk);
@@ -452,22 +467,16 @@ pub fn page(r: &Results, figs: &str) -> String {
         res.compartments / JACO_JOINTS,
         res.connections.saturating_sub(JACO_COUPLING) / JACO_JOINTS
     );
-    held_out_section(w, &r.held_out, figs);
+    let (steps, planned): (Vec<HeldOut>, Vec<HeldOut>) =
+        r.held_out.iter().cloned().partition(|h| h.reference == crate::reference::Reference::Step);
+    held_out_section(w, &steps, figs);
+    planned_section(w, &planned, figs);
     let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);
     s
 }
 
 /// Experiment 7's page section: per arm, the key metrics' median and worst.
 fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
-    const KEYS: [(&str, &str); 7] = [
-        ("settling_2pct_s", "2 % settling (s)"),
-        ("overshoot_pct", "overshoot (%)"),
-        ("final_distance_m", "final distance (m)"),
-        ("rest_ee_pp_m", "rest motion (m)"),
-        ("rest_spikes_per_s", "rest spikes/s"),
-        ("min_jerk_r2", "min-jerk R²"),
-        ("peak_jerk", "filtered peak jerk (m/s³)"),
-    ];
     let _ = writeln!(
         w,
         "## 7. Held-out movements (ours, not the paper's)\n\n\
@@ -482,7 +491,8 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          controller here, the baselines included, reaches the min-jerk R² bound: \
          the bell is the speed profile of a planned movement, and a feedback loop \
          driven by a step target peaks early and tails off (a continuous, \
-         critically damped second-order loop scores −0.37 by the same measure). \
+         critically damped second-order loop scores −0.37 by the same measure; \
+         section 8 gives every controller a planned reference). \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 6.5 mrad), so a \
          spiking controller that ends within one step may never enter it. \
@@ -506,6 +516,72 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
     );
+    arm_tables(w, arms, figs);
+}
+
+/// Section 8: the same movements, every controller following a
+/// minimum-jerk reference.
+fn planned_section(w: &mut String, arms: &[HeldOut], figs: &str) {
+    let Some(first) = arms.first() else { return };
+    // The median R² of `controller` on `arm`, as the tables below give it.
+    let r2 = |arm: &str, controller: &str| {
+        arms.iter()
+            .filter(|h| h.arm == arm)
+            .flat_map(|h| &h.summary)
+            .find(|(c, _)| c == controller)
+            .and_then(|(_, spreads)| spreads.iter().find(|(k, _)| k == "min_jerk_r2"))
+            .map_or(f64::NAN, |(_, s)| s.median)
+    };
+    // How many reaches `controller` makes more smoothly than the OSC on `arm`.
+    let smoother = |arm: &str, controller: &str| {
+        arms.iter()
+            .filter(|h| h.arm == arm)
+            .flat_map(|h| &h.acceptance)
+            .find(|(c, _)| c == controller)
+            .and_then(|(_, checks)| checks.iter().find(|c| c.name == "reaches: smoother than the OSC"))
+            .map_or("none".to_string(), |c| c.value.clone())
+    };
+    let _ = writeln!(
+        w,
+        "## 8. Held-out movements toward a minimum-jerk reference (ours, not the paper's)\n\n\
+         The same movements, with every controller (the baselines too) given a \
+         planned reference instead of the step: a minimum-jerk path from the \
+         start to each target, all joints together, lasting 1 s plus 0.5 s per \
+         radian of the largest joint's distance (`host experiment suite \
+         --reference {reference}`; the timing was chosen on Reacher's tuning split). \
+         The spiking networks' speed then follows a bell more closely: median R² \
+         {rc:.2} (snn-cpu) and {rh:.2} (snn-chip) on Reacher, {jc:.2} and {jh:.2} on \
+         Jaco, whose networks were tuned for steps. The bell comes from the plan, \
+         not from the networks: the baselines' R² rises with it too (Reacher's \
+         joint baseline to {rp:.2}, Jaco's OSC to {jo:.2}), and with the same plan \
+         the CPU network is smoother than the OSC on {rs} reaches on Reacher and \
+         {js} on Jaco. Section 7, toward steps, is the paper's setting and the one \
+         its claims are judged on.\n",
+        reference = first.reference,
+        rc = r2("reacher", "snn-cpu"),
+        rh = r2("reacher", "snn-chip"),
+        jc = r2("jaco", "snn-cpu"),
+        jh = r2("jaco", "snn-chip"),
+        rp = r2("reacher", "pid-joint"),
+        jo = r2("jaco", "pid"),
+        rs = smoother("reacher", "snn-cpu"),
+        js = smoother("jaco", "snn-cpu"),
+    );
+    arm_tables(w, arms, figs);
+}
+
+/// Per arm: the key metrics' median and worst, the acceptance criteria and
+/// the speed-profile figure.
+fn arm_tables(w: &mut String, arms: &[HeldOut], figs: &str) {
+    const KEYS: [(&str, &str); 7] = [
+        ("settling_2pct_s", "2 % settling (s)"),
+        ("overshoot_pct", "overshoot (%)"),
+        ("final_distance_m", "final distance (m)"),
+        ("rest_ee_pp_m", "rest motion (m)"),
+        ("rest_spikes_per_s", "rest spikes/s"),
+        ("min_jerk_r2", "min-jerk R²"),
+        ("peak_jerk", "filtered peak jerk (m/s³)"),
+    ];
     let g = |v: f64| if v.is_finite() { format!("{v:.3}") } else { "never".into() };
     for arm in arms {
         let _ = writeln!(w, "**{}** ({} movements)\n", arm.arm, arm.movements);
@@ -526,7 +602,7 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
             let _ = writeln!(w, "| {controller} | {} |", cells.join(" | "));
         }
         acceptance_table(w, &arm.acceptance);
-        let _ = writeln!(w, "\n![speed profiles]({figs}/suite_{}/speed_profiles.png)\n", arm.arm);
+        let _ = writeln!(w, "\n![speed profiles]({figs}/{}/speed_profiles.png)\n", arm.dir);
     }
 }
 

@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use crate::encode::{joint_ports, Encoding, JointPorts, VelocityWindow};
 use crate::metrics::{smoothness, step_response, Smoothness, StepResponse};
+use crate::reference::Planner;
 
 /// A run could not be done.
 #[derive(Debug, thiserror::Error)]
@@ -316,6 +317,8 @@ pub struct ArmSetup<const N: usize> {
     pub actuation: Actuation<N>,
     /// SNN timesteps (1 ms each) per plant step.
     pub snn_steps_per_plant_step: u32,
+    /// What every controller follows towards each target.
+    pub reference: crate::reference::Reference,
 }
 
 /// Jaco2: joint 1 leads 2, joints 1 and 2 lead 3–6; angle increments; one
@@ -333,6 +336,7 @@ pub fn jaco_setup() -> ArmSetup<6> {
         tuning: crate::config::shipped().jaco,
         actuation: Actuation::Angle,
         snn_steps_per_plant_step: 1,
+        reference: Default::default(),
     }
 }
 
@@ -348,6 +352,7 @@ pub fn reacher_setup(actuation: Actuation<2>) -> ArmSetup<2> {
         tuning: crate::config::shipped().reacher,
         actuation,
         snn_steps_per_plant_step: 10,
+        reference: Default::default(),
     }
 }
 
@@ -523,9 +528,10 @@ pub fn run_schedule<const N: usize>(
         // position, or the joint-space controller towards the goal pose.
         let mut osc = Osc::new(setup.osc);
         let (kp, kv) = setup.tuning.pid_joint;
-        record(&mut rec, &s, &goal_at(0.0));
+        let mut plan = Planner::new(setup.reference, SVector::from(start));
+        record(&mut rec, &s, &plan.at(0.0, goal_at(0.0)));
         for _ in 0..steps {
-            let goal = goal_at(s.t);
+            let goal = plan.at(s.t, goal_at(s.t));
             let u = if controller == ControllerKind::Pid {
                 osc.generate(arm, &s.q, &s.qd, &arm.ee_pos(&goal), None, None)
             } else {
@@ -612,8 +618,9 @@ pub fn run_schedule<const N: usize>(
     };
     let mut in_flight: std::collections::VecDeque<SVector<f64, N>> =
         (0..copy_steps).map(|_| SVector::zeros()).collect();
+    let mut plan = Planner::new(setup.reference, SVector::from(start));
     for step in 0..steps {
-        let goal = goal_at(s.t);
+        let goal = plan.at(s.t, goal_at(s.t));
         let vel: Vec<f64> = (0..N).map(|j| windows[j].push(s.q[j])).collect();
         let seen = s.q + in_flight.front().copied().unwrap_or_else(SVector::zeros);
         let counts = motor(step, &seen, &goal, &vel, &mut rec)?;

@@ -456,6 +456,8 @@ pub struct SuiteResult {
     pub split: Split,
     /// Its seed.
     pub seed: u64,
+    /// What every controller followed towards each target.
+    pub reference: crate::reference::Reference,
     /// Seconds of movement, then of hold.
     pub window_s: (f64, f64),
     /// The jerk filter's σ, s.
@@ -631,6 +633,7 @@ pub fn run(
         arm: name.into(),
         split,
         seed: split.seed(),
+        reference: bench.reference(),
         window_s: (MOVE_S, HOLD_S),
         jerk_filter_sigma_s: JERK_FILTER_SIGMA_S,
         summary: summarise(&rows, &names),
@@ -650,10 +653,11 @@ pub fn print_summary(out: &mut dyn std::io::Write, r: &SuiteResult) -> std::io::
     let n = r.rows.iter().map(|x| &x.movement).collect::<std::collections::BTreeSet<_>>().len();
     writeln!(
         out,
-        "{} {:?} split (seed {:#x}): {n} movements, {} s + {} s hold; jerk after a {} ms Gaussian",
+        "{} {:?} split (seed {:#x}): {n} movements toward a {} reference, {} s + {} s hold; jerk after a {} ms Gaussian",
         r.arm,
         r.split,
         r.seed,
+        r.reference,
         r.window_s.0,
         r.window_s.1,
         r.jerk_filter_sigma_s * 1e3

@@ -136,6 +136,19 @@ macro_rules! knob {
     };
 }
 
+/// The chip network's angle step of `arm` (the CPU network's until set).
+macro_rules! chip_step_knob {
+    ($name:literal, $lo:expr, $hi:expr, $arm:ident) => {
+        Knob {
+            name: $name,
+            lo: $lo,
+            hi: $hi,
+            get: |c| c.ctl.$arm.snn.angle_step(ControllerKind::SnnChip),
+            set: |c, v| c.ctl.$arm.snn.chip_angle_step_rad = Some(v),
+        }
+    };
+}
+
 /// The [`NETLIST`] knobs of one joint network (`chip` or `reacher_chip`);
 /// `brake_hi` bounds the dPPC → motor weight (Reacher's torque-driven
 /// joints brake harder).
@@ -168,13 +181,7 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.w_motor", 1.0, 20.0, jaco.snn.cpu.w_motor),
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
             knob!("jaco.snn.cpu.w_fine", 0.2, 2.0, jaco.snn.cpu.w_fine),
-            Knob {
-                name: "jaco.snn.chip_angle_step_rad",
-                lo: 0.0008,
-                hi: 0.003,
-                get: |c| c.ctl.jaco.snn.angle_step(crate::run::ControllerKind::SnnChip),
-                set: |c, v| c.ctl.jaco.snn.chip_angle_step_rad = Some(v),
-            },
+            chip_step_knob!("jaco.snn.chip_angle_step_rad", 0.0008, 0.003, jaco),
         ]
         .into_iter()
         .chain(netlist_knobs!(chip, 4.0))
@@ -192,13 +199,7 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.encoding.error_gain", 0.05, 5.0, reacher.snn.encoding.error_gain),
             knob!("reacher.snn.encoding.velocity_gain", 0.005, 5.0, reacher.snn.encoding.velocity_gain),
             knob!("reacher.snn.encoding.error_deadband_rad", 0.0005, 0.01, reacher.snn.encoding.error_deadband_rad),
-            Knob {
-                name: "reacher.snn.chip_angle_step_rad",
-                lo: 0.002,
-                hi: 0.02,
-                get: |c| c.ctl.reacher.snn.angle_step(crate::run::ControllerKind::SnnChip),
-                set: |c, v| c.ctl.reacher.snn.chip_angle_step_rad = Some(v),
-            },
+            chip_step_knob!("reacher.snn.chip_angle_step_rad", 0.002, 0.02, reacher),
         ]
         .into_iter()
         .chain(netlist_knobs!(reacher_chip, 6.0))

@@ -109,3 +109,32 @@ fn reacher_calibration_and_torque_increments() {
     assert!((q1[q1.len() - 1] - 0.5).abs() <= step, "the shoulder ends within one angle step of its target");
     assert_eq!(rec.t.len(), 301, "10 ms plant steps");
 }
+
+#[test]
+fn every_controller_can_follow_a_minimum_jerk_reference() {
+    use host::reference::Reference;
+    use host::run::{compile_controller, reacher_actuation, reacher_setup, run_schedule};
+    let shipped = host::config::shipped().reacher;
+    let setup = host::run::ArmSetup {
+        tuning: shipped,
+        reference: Reference::MinJerk { base_s: 1.0, per_rad_s: 0.5 },
+        ..reacher_setup(reacher_actuation(&shipped.snn).unwrap())
+    };
+    let schedule = [(0.0, [0.6, 0.0])];
+    // The joint baseline is commanded the plan: half way at half its 1.3 s.
+    let pid =
+        run_schedule(&setup, ControllerKind::JointPid, [0.0; 2], &schedule, 3.0, None, None, &mut |_| {}).unwrap();
+    // (Each row holds the command applied over the step that ends there.)
+    let half = pid.t.iter().position(|&t| (t - 0.65).abs() < 1e-9).unwrap();
+    assert!((pid.command[half + 1][0] - 0.3).abs() < 1e-9, "{:?}", pid.command[half + 1]);
+    assert!((pid.command.last().unwrap()[0] - 0.6).abs() < 1e-12, "and the target at the end");
+    // The CPU network gets there on the plan's time, without overshoot.
+    let snn = compile_controller(None, "reacher", &shipped).unwrap();
+    let kind = ControllerKind::SnnCpu(Default::default());
+    let rec = run_schedule(&setup, kind, [0.0; 2], &schedule, 3.0, None, Some(&snn), &mut |_| {}).unwrap();
+    let q1: Vec<f64> = rec.q.iter().map(|q| q[0]).collect();
+    assert!(q1.iter().all(|&q| q < 0.6 * 1.02), "no more than 2 % overshoot");
+    assert!((q1[q1.len() - 1] - 0.6).abs() <= shipped.snn.angle_step_rad, "within one angle step at 3 s");
+    let at_half = q1[half];
+    assert!(at_half > 0.02 && at_half <= 0.3, "moving, and behind the plan half way through it: {at_half}");
+}

@@ -131,6 +131,7 @@ def run(
     seconds: float = 3.0,
     controllers: str | os.PathLike[str] | None = None,
     ablate: Sequence[Literal["psi", "facilitation"]] = (),
+    reference: str = "step",
 ) -> dict[str, Any]: ...
 def experiment(
     which: Literal["paper", "suite"],
@@ -139,6 +140,7 @@ def experiment(
     split: Literal["tune", "held-out"] = "held-out",
     controller: Sequence[str] = (),
     controllers: str | os.PathLike[str] | None = None,
+    reference: str = "step",
 ) -> dict[str, Any]: ...
 def controllers(path: str | os.PathLike[str] | None = None) -> dict[str, Any]: ...
 def reacher_twitch(angle_step_rad: float | None = None, twitch_ms: float | None = None) -> dict[str, Any]: ...

@@ -117,14 +117,17 @@ fn trajectory<'py>(
 /// the paper's step (Jaco: joint 1 by 0.5 rad; Reacher: shoulder to 0.5
 /// rad). `seconds` defaults to 3. `controllers` is a controllers file
 /// (default: the shipped parameters). `ablate` lists mechanisms removed from
-/// `snn-cpu` (`"psi"`, `"facilitation"`).
+/// `snn-cpu` (`"psi"`, `"facilitation"`). `reference` is what the
+/// controller follows towards the target: `"step"` (the target at once, the
+/// default) or `"min-jerk"` / `"min-jerk:BASE_S,PER_RAD_S"` (a planned
+/// minimum-jerk path, as `host run --reference`).
 ///
 /// Returns a dict: `t` (n,), `q`, `qd`, `command`, `target` (n, joints),
 /// `ee` (n, 3), `ee_goal`, `spikes` (m, 3: step, probe, count), `probes`,
 /// `chip_latency_ps`, `chip_energy_fj` and `metrics` (as `metrics.json`).
 #[pyfunction]
 #[pyo3(signature = (arm = "jaco", controller = "snn-chip", targets = None, ee_target = None, seconds = 3.0,
-                    controllers = None, ablate = Vec::new()))]
+                    controllers = None, ablate = Vec::new(), reference = "step"))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
@@ -135,6 +138,7 @@ pub fn run<'py>(
     seconds: f64,
     controllers: Option<PathBuf>,
     ablate: Vec<String>,
+    reference: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !(seconds > 0.0 && seconds <= 300.0) {
         return Err(PyValueError::new_err(format!("seconds must be in (0, 300], not {seconds}")));
@@ -146,7 +150,8 @@ pub fn run<'py>(
     let ctl = load_controllers(controllers)?;
     let arm = arm_named(arm)?;
     let host_err = |e: host::run::HostError| errors::chip(e);
-    let bench = py.detach(|| Bench::new(ctl)).map_err(host_err)?;
+    let reference = reference_named(reference)?;
+    let bench = py.detach(|| Bench::new(ctl)).map_err(host_err)?.with_reference(reference);
     match arm {
         Arm::Jaco => {
             let start = plant::arms::JACO_START;
@@ -182,9 +187,12 @@ pub fn run<'py>(
 /// `"paper"`: every experiment of the paper (results.json, figures and the
 /// page results.md in `out`). `"suite"`: the movement suite of `arm` on
 /// `split` (`"tune"` or `"held-out"`) for `controllers_list` (default: all
-/// four), returning its summary and rows.
+/// four), toward `reference` (as in [`run`]), returning its summary and
+/// rows.
 #[pyfunction]
-#[pyo3(signature = (which, out, arm = "jaco", split = "held-out", controller = Vec::new(), controllers = None))]
+#[pyo3(signature = (which, out, arm = "jaco", split = "held-out", controller = Vec::new(), controllers = None,
+                    reference = "step"))]
+#[allow(clippy::too_many_arguments)]
 pub fn experiment<'py>(
     py: Python<'py>,
     which: &str,
@@ -193,11 +201,16 @@ pub fn experiment<'py>(
     split: &str,
     controller: Vec<String>,
     controllers: Option<PathBuf>,
+    reference: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
     let host_err = |e: host::run::HostError| errors::chip(e);
+    let reference = reference_named(reference)?;
+    if which == "paper" && reference != host::reference::Reference::Step {
+        return Err(PyValueError::new_err("the paper's experiments run toward steps; reference applies to 'suite'"));
+    }
     let bench = {
         let ctl = load_controllers(controllers)?;
-        py.detach(|| Bench::new(ctl)).map_err(host_err)?
+        py.detach(|| Bench::new(ctl)).map_err(host_err)?.with_reference(reference)
     };
     match which {
         "paper" => {
@@ -230,6 +243,11 @@ pub fn experiment<'py>(
         }
         _ => Err(PyValueError::new_err(format!("experiment '{which}' is not 'paper' or 'suite'"))),
     }
+}
+
+/// `reference` parsed as `host run --reference` parses it.
+fn reference_named(reference: &str) -> PyResult<host::reference::Reference> {
+    reference.parse().map_err(|e: String| PyValueError::new_err(format!("reference {e}")))
 }
 
 /// The controllers' parameters (host/controllers.toml, or the file at

@@ -68,8 +68,15 @@ def test_run_checks_its_arguments():
         chipemu.run(seconds=float("nan"))
     with pytest.raises(ValueError, match="snn-cpu"):
         chipemu.run(controller="pid", ablate=["psi"])
+    with pytest.raises(ValueError, match="is not a reference"):
+        chipemu.run(reference="ramp")
     r = chipemu.run(arm="reacher", controller="snn-cpu", targets=[0.3, 0.1], seconds=0.5)
     assert r["q"].shape[1] == 2
+    planned = chipemu.run(arm="reacher", controller="pid-joint", targets=[0.6, 0.0], seconds=2.0,
+                          reference="min-jerk:1,0.5")
+    # The baseline is commanded the plan: half way at half its 1.3 s.
+    k = int(np.argmin(np.abs(planned["t"] - 0.66)))
+    assert abs(planned["command"][k, 0] - 0.3) < 1e-9
 
 
 def test_reacher_twitch_moves_one_angle_step():

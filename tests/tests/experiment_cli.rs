@@ -35,9 +35,13 @@ fn the_paper_experiments_are_deterministic_and_meet_the_acceptance_criteria() {
     // Every check says it restates a tuned number; the held-out suite is reported beside them.
     assert!(checks.iter().all(|c| c["restates_tuning"] == true));
     let held = r["held_out"].as_array().unwrap();
-    assert_eq!(held.iter().map(|h| h["arm"].as_str().unwrap()).collect::<Vec<_>>(), ["jaco", "reacher"]);
+    // Both arms toward steps, then both toward a minimum-jerk reference.
+    let arms: Vec<(&str, &str)> =
+        held.iter().map(|h| (h["arm"].as_str().unwrap(), h["reference"]["shape"].as_str().unwrap())).collect();
+    assert_eq!(arms, [("jaco", "step"), ("reacher", "step"), ("jaco", "min-jerk"), ("reacher", "min-jerk")]);
     assert!(held.iter().all(|h| h["summary"].as_array().map(Vec::len) == Some(4)), "four controllers per arm");
     assert!(a.join("suite_jaco").join("suite.json").exists());
+    assert!(a.join("suite_reacher_min_jerk").join("suite.json").exists());
     assert_eq!(r["ablation"].as_array().map(Vec::len), Some(3));
     assert_eq!(r["resources"]["compartments"], 72);
     assert_eq!(r["resources"]["connections"], 90);
@@ -52,6 +56,7 @@ fn the_paper_experiments_are_deterministic_and_meet_the_acceptance_criteria() {
         "## 5. Jaco multi-point",
         "## 6. Resources",
         "## 7. Held-out movements",
+        "## 8. Held-out movements toward a minimum-jerk reference",
     ] {
         assert!(page.contains(section), "{section}");
     }

@@ -82,6 +82,8 @@ fn targets_outside_a_joint_s_range_or_not_finite_are_refused() {
     refused(&run("host", &["run", "--arm", "reacher", "--targets", "nan,0"], &cwd), "joint 1 angle NaN");
     refused(&run("host", &["run", "--arm", "reacher", "--targets", "1e300,0"], &cwd), "outside two turns");
     refused(&run("host", &["run", "--arm", "reacher", "--ee-target", "inf,0"], &cwd), "not a finite number");
+    refused(&run("host", &["run", "--reference", "min-jerk:inf,0"], &cwd), "BASE_S inf is outside (0, 60] s");
+    refused(&run("host", &["experiment", "suite", "--reference", "ramp"], &cwd), "'ramp' is not a reference");
 }
 
 #[test]

@@ -72,6 +72,12 @@ enum Command {
         /// A controllers file (host-side gains, CPU network) instead of the shipped one.
         #[arg(long, value_name = "FILE")]
         controllers: Option<PathBuf>,
+        /// What every controller follows towards each target: the target at once
+        /// (`step`, the paper's), or a minimum-jerk path to it lasting BASE_S plus
+        /// PER_RAD_S per radian of the largest joint's distance (`min-jerk`, ours;
+        /// 1 s + 0.5 s/rad unless given as `min-jerk:BASE_S,PER_RAD_S`).
+        #[arg(long, default_value = "step", value_name = "step|min-jerk[:BASE_S,PER_RAD_S]")]
+        reference: host::reference::Reference,
     },
     /// Replay a torque sequence open loop through the plant, one row per model step.
     Plant {
@@ -193,6 +199,12 @@ enum Experiment {
         /// shipped one (one [[joint]] per arm joint).
         #[arg(long, value_name = "FILE")]
         netlist: Option<PathBuf>,
+        /// What every controller follows towards each target: the target at once
+        /// (`step`, the paper's), or a minimum-jerk path to it lasting BASE_S plus
+        /// PER_RAD_S per radian of the largest joint's distance (`min-jerk`, ours;
+        /// 1 s + 0.5 s/rad unless given as `min-jerk:BASE_S,PER_RAD_S`).
+        #[arg(long, default_value = "step", value_name = "step|min-jerk[:BASE_S,PER_RAD_S]")]
+        reference: host::reference::Reference,
         /// Output directory.
         #[arg(long, default_value = "out/suite")]
         out: PathBuf,
@@ -296,6 +308,7 @@ fn run(cli: Cli) -> Result<()> {
         ablate,
         netlist,
         controllers: controllers_file,
+        reference,
     } = cli.command
     else {
         return match cli.command {
@@ -329,7 +342,7 @@ fn run(cli: Cli) -> Result<()> {
     let run = RunOpts { kind, duration, out: out.clone(), chip, board, netlist };
     match arm {
         ArmName::Jaco => {
-            let setup = host::run::ArmSetup { tuning: ctl.jaco, ..host::run::jaco_setup() };
+            let setup = host::run::ArmSetup { tuning: ctl.jaco, reference, ..host::run::jaco_setup() };
             let start = plant::arms::JACO_START;
             let mut first = start;
             first[0] += host::experiment::TABLE1_STEP_RAD; // the paper's Table I movement
@@ -339,6 +352,7 @@ fn run(cli: Cli) -> Result<()> {
         ArmName::Reacher => {
             let setup = host::run::ArmSetup {
                 tuning: ctl.reacher,
+                reference,
                 ..host::run::reacher_setup(host::run::reacher_actuation(&ctl.reacher.snn)?)
             };
             let (start, first) = ([0.0, 0.0], [0.5, 0.0]);
@@ -490,7 +504,17 @@ fn controllers(path: Option<PathBuf>) -> Result<host::config::Controllers> {
 
 fn experiment(which: Experiment) -> Result<()> {
     match which {
-        Experiment::Suite { arm, controllers: chosen, split, size, controllers_file, netlist, out, json } => {
+        Experiment::Suite {
+            arm,
+            controllers: chosen,
+            split,
+            size,
+            controllers_file,
+            netlist,
+            reference,
+            out,
+            json,
+        } => {
             let size = size.size(host::suite::Size::DEFAULT)?;
             let kinds: Vec<ControllerKind> = if chosen.is_empty() {
                 host::suite::CONTROLLERS.to_vec()
@@ -506,7 +530,8 @@ fn experiment(which: Experiment) -> Result<()> {
                     host::experiment::Arm::Reacher => reacher = net,
                 }
             }
-            let bench = host::experiment::Bench::from_networks(controllers(controllers_file)?, &jaco, &reacher)?;
+            let bench = host::experiment::Bench::from_networks(controllers(controllers_file)?, &jaco, &reacher)?
+                .with_reference(reference);
             let split = match split {
                 SplitName::Tune => host::suite::Split::Tune,
                 SplitName::HeldOut => host::suite::Split::HeldOut,
