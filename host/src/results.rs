@@ -826,7 +826,11 @@ fine weight 0.4) `--samples 600 --seed 1` without the fine units and \
 `--samples 1000 --seed 1` with them, of which only the chip's values were \
 kept (its angle step, now 6.5 mrad, its encoding and its network). On the \
 tuning split it then passed 7 of the 8 criteria, against 5 with the \
-impulses.";
+impulses. Last, by hand on the tuning split, the chip's facilitation leaf \
+got a 50 ms decay instead of the search's 25 ms, with its input weight at \
+the chip's smallest (1/1024), so that E's rate ramps up more slowly: on a \
+larger draw of the tuning split (8 steps per joint, 40 reaches) smoother \
+than the OSC on 34 instead of 30 reaches.";
 
 #[cfg(test)]
 mod tests {
