@@ -400,7 +400,9 @@ pub fn block(c: &Candidate, arm: Arm) -> String {
 /// Writes `c` as files `host run` takes: `dir/controllers.toml` (the
 /// [`block`]) and the shipped netlists, `one_joint.toml` (Jaco's joints) and
 /// `reacher_joint.toml` (Reacher's) carrying the chip networks' tuned values
-/// (comments and layout kept). Returns the paths.
+/// (comments and layout kept). A weight the chip holds more than 1 % off is
+/// written as the chip holds it: the search judged the compiled network, so
+/// that is the value it chose. Returns the paths.
 pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, HostError> {
     let io = |p: &std::path::Path| {
         let path = p.display().to_string();
@@ -411,11 +413,35 @@ pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec
         let path = dir.join(file);
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         std::fs::write(&path, tuned_one_joint(&text, values)).map_err(io(&path))?;
+        let held: Vec<(f64, f64)> = compiler::compile_file(&path)?
+            .report
+            .deviations
+            .iter()
+            .filter(|d| d.parameter == "weight")
+            .map(|d| (d.requested, d.achieved))
+            .collect();
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        std::fs::write(&path, weights_as_held(&text, &held)).map_err(io(&path))?;
     }
     let ctl = dir.join("controllers.toml");
     std::fs::write(&ctl, block(c, arm)).map_err(io(&ctl))?;
     written.push(ctl);
     Ok(written)
+}
+
+/// A netlist's text with every connection weight that is a `requested` of
+/// `held` replaced by its `achieved`.
+fn weights_as_held(text: &str, held: &[(f64, f64)]) -> String {
+    let mut doc: toml_edit::DocumentMut = text.parse().expect("a netlist the compiler just read parses");
+    if let Some(conns) = doc.get_mut("connection").and_then(|c| c.as_array_of_tables_mut()) {
+        for c in conns.iter_mut() {
+            let w = c.get("weight").and_then(|w| w.as_float());
+            if let Some(&(_, achieved)) = w.and_then(|w| held.iter().find(|(requested, _)| *requested == w)) {
+                c["weight"] = toml_edit::value(achieved);
+            }
+        }
+    }
+    doc.to_string()
 }
 
 /// one_joint.toml's text with the [`NETLIST`] parameters set to `values`.
@@ -456,13 +482,22 @@ mod tests {
         let mut c = shipped_candidate();
         c.chip[0] = 321.5;
         c.chip[6] = 0.777;
+        c.chip[3] = 0.000_4; // more than 1 % from any weight the chip holds
         c.ctl.jaco.snn.joint_kp *= 1.5;
         let dir = std::env::temp_dir().join(format!("chipemu-tune-files-{}", std::process::id()));
         write_files(&c, Arm::Jaco, &dir).unwrap();
         let net = compiler::netlist::load(&dir.join("jaco.toml")).unwrap();
-        for (got, want) in read_netlist(&net).iter().zip(c.chip) {
-            assert!((got - want).abs() <= 1e-9 * want, "{got} vs {want} (τ comes back through exp and ln)");
+        for ((got, want), (name, target)) in read_netlist(&net).iter().zip(c.chip).zip(&NETLIST) {
+            // τ comes back through exp and ln; a weight as the chip holds it.
+            let tol = if matches!(target, Target::TauV(_)) { 1e-9 } else { 0.5 };
+            assert!((got - want).abs() <= tol * want, "{name}: {got} vs {want}");
         }
+        let written = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();
+        assert!(written.contains("weight = -0.777\n"), "a weight the chip holds is kept");
+        assert!(!written.contains("weight = 0.0004\n"), "one it does not is written as it holds it");
+        let compiled = compiler::compile_file(&dir.join("one_joint.toml")).unwrap();
+        let off: Vec<_> = compiled.report.deviations.iter().filter(|d| d.parameter == "weight").collect();
+        assert!(off.is_empty(), "every weight is written as the chip holds it: {off:?}");
         let text = std::fs::read_to_string(dir.join("controllers.toml")).unwrap();
         assert_eq!(Controllers::parse(&text, "written").unwrap(), c.ctl);
         let one_joint = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();

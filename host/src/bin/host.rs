@@ -168,7 +168,8 @@ enum Experiment {
         controllers: Option<PathBuf>,
         /// Write DIR/controllers.toml and the netlists with the tuned values
         /// (for `host run --controllers DIR/controllers.toml --netlist DIR/jaco.toml`)
-        /// instead of printing the controllers file.
+        /// instead of printing the controllers file. A weight the chip holds
+        /// more than 1 % off is written as the chip holds it (what the search ran).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         // The size of the movement suite's tuning split that the loss runs.
