@@ -776,7 +776,7 @@ better chip values. Three more were then set by hand on a larger draw \
 of the tuning split (three steps per joint, fifteen reaches). Jaco's \
 joint tracking gains went from 2500/100 to 1600/80, because the stiffer \
 tracker passed each spike's step on to the end effector as jerk. The chip \
-network got its own angle step, 1.6 mrad: its motor units fire at most \
+network got its own angle step, 1.6 mrad (1.65 since, below): its motor units fire at most \
 333 times a second, so the step sets its top joint speed (about \
 0.53 rad/s), and with the CPU network's 1.53 mrad the largest steps were \
 still moving when the 3 s window ended; the CPU network keeps 1.53 mrad, \
@@ -830,7 +830,11 @@ impulses. Last, by hand on the tuning split, the chip's facilitation leaf \
 got a 50 ms decay instead of the search's 25 ms, with its input weight at \
 the chip's smallest (1/1024), so that E's rate ramps up more slowly: on a \
 larger draw of the tuning split (8 steps per joint, 40 reaches) smoother \
-than the OSC on 34 instead of 30 reaches.";
+than the OSC on 34 instead of 30 reaches. And Jaco's chip angle step went \
+from 1.6 to 1.65 mrad (a top joint speed of about 0.55 rad/s), on larger \
+draws of the tuning split: with 8 steps per joint, the largest steps were \
+still arriving when their hold began and failed 1 of 68 holds at 1.6 mrad, \
+none at 1.65; with 40 reaches it stayed smoother than the OSC on 36.";
 
 #[cfg(test)]
 mod tests {
