@@ -96,8 +96,7 @@ impl Encoding {
     /// The four bias writes of one joint: ePPC± from the error, dPPC± from
     /// the velocity; the pair of each is mutually exclusive (paper §II-B).
     pub fn joint(&self, p: &JointPorts, theta: f64, target: f64, velocity: f64) -> [BiasEntry; 4] {
-        let e = theta - target;
-        let e = e.signum() * (e.abs() - self.error_deadband_rad).max(0.0);
+        let e = beyond_deadband(theta - target, self.error_deadband_rad);
         [
             self.entry(p.eppc_pos, self.error_gain * e),
             self.entry(p.eppc_neg, -self.error_gain * e),
@@ -105,6 +104,12 @@ impl Encoding {
             self.entry(p.dppc_neg, -self.velocity_gain * velocity),
         ]
     }
+}
+
+/// What of the error `e` lies beyond `deadband` of the target, with its
+/// sign (0 inside it).
+pub fn beyond_deadband(e: f64, deadband: f64) -> f64 {
+    e.signum() * (e.abs() - deadband).max(0.0)
 }
 
 /// A finite-difference estimate of dθ/dt over a fixed window (paper §II-B:
@@ -162,6 +167,11 @@ mod tests {
         assert_eq!((dp.mant, dn.mant), (0, 205)); // decreasing: only dPPC⁻
         let [_, en, _, _] = enc.joint(&p, 0.0, 3.0, 0.0);
         assert_eq!(en.mant, 512, "saturates at max_bias");
+        let enc = Encoding { error_deadband_rad: 0.1, ..enc };
+        let [ep, en, _, _] = enc.joint(&p, 1.0, 1.05, 0.0);
+        assert_eq!((ep.mant, en.mant), (0, 0), "inside the deadband no ePPC is driven");
+        let [_, en, _, _] = enc.joint(&p, 1.0, 1.3, 0.0);
+        assert_eq!(en.mant, 205, "beyond it, by what lies beyond it: 0.2 · 1024");
     }
 
     #[test]

@@ -232,7 +232,7 @@ impl CpuNetwork {
         for (k, j) in self.joints.iter_mut().enumerate() {
             let s = previous[k];
             let err = theta[k] - target[k];
-            let (err, vel) = (err.signum() * (err.abs() - p.error_deadband_rad).max(0.0), velocity[k]);
+            let (err, vel) = (crate::encode::beyond_deadband(err, p.error_deadband_rad), velocity[k]);
             // Eq. 3: facilitation from last step's ePPC spikes; Eq. 4: inhibition from PSI.
             for (side, spiked) in [(0, s[1]), (1, s[0])] {
                 j.fac[side] = (j.fac[side] * d_fac + p.u_fac * f64::from(u8::from(spiked))).min(1.0);
