@@ -523,6 +523,7 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
 /// minimum-jerk reference.
 fn planned_section(w: &mut String, arms: &[HeldOut], figs: &str) {
     let Some(first) = arms.first() else { return };
+    let crate::reference::Reference::MinJerk { base_s, per_rad_s } = first.reference else { return };
     // The median R² of `controller` on `arm`, as the tables below give it.
     let r2 = |arm: &str, controller: &str| {
         arms.iter()
@@ -546,7 +547,7 @@ fn planned_section(w: &mut String, arms: &[HeldOut], figs: &str) {
         "## 8. Held-out movements toward a minimum-jerk reference (ours, not the paper's)\n\n\
          The same movements, with every controller (the baselines too) given a \
          planned reference instead of the step: a minimum-jerk path from the \
-         start to each target, all joints together, lasting 1 s plus 0.5 s per \
+         start to each target, all joints together, lasting {base_s} s plus {per_rad_s} s per \
          radian of the largest joint's distance (`host experiment suite \
          --reference {reference}`; the timing was chosen on Reacher's tuning split). \
          The spiking networks' speed then follows a bell more closely: median R² \

@@ -411,8 +411,8 @@ pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec
     let mut written = compiler::shipped::write_all(dir).map_err(io(dir))?;
     for (file, values) in [("one_joint.toml", &c.chip), ("reacher_joint.toml", &c.reacher_chip)] {
         let path = dir.join(file);
-        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-        std::fs::write(&path, tuned_one_joint(&text, values)).map_err(io(&path))?;
+        let tuned = tuned_one_joint(&std::fs::read_to_string(&path).map_err(io(&path))?, values);
+        std::fs::write(&path, &tuned).map_err(io(&path))?;
         let held: Vec<(f64, f64)> = compiler::compile_file(&path)?
             .report
             .deviations
@@ -420,8 +420,7 @@ pub fn write_files(c: &Candidate, arm: Arm, dir: &std::path::Path) -> Result<Vec
             .filter(|d| d.parameter == "weight")
             .map(|d| (d.requested, d.achieved))
             .collect();
-        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-        std::fs::write(&path, weights_as_held(&text, &held)).map_err(io(&path))?;
+        std::fs::write(&path, weights_as_held(&tuned, &held)).map_err(io(&path))?;
     }
     let ctl = dir.join("controllers.toml");
     std::fs::write(&ctl, block(c, arm)).map_err(io(&ctl))?;
@@ -487,10 +486,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("chipemu-tune-files-{}", std::process::id()));
         write_files(&c, Arm::Jaco, &dir).unwrap();
         let net = compiler::netlist::load(&dir.join("jaco.toml")).unwrap();
-        for ((got, want), (name, target)) in read_netlist(&net).iter().zip(c.chip).zip(&NETLIST) {
-            // τ comes back through exp and ln; a weight as the chip holds it.
-            let tol = if matches!(target, Target::TauV(_)) { 1e-9 } else { 0.5 };
-            assert!((got - want).abs() <= tol * want, "{name}: {got} vs {want}");
+        for (k, (got, want)) in read_netlist(&net).iter().zip(c.chip).enumerate() {
+            // τ comes back through exp and ln; the weight the chip cannot hold
+            // comes back as it holds it (checked below), every other as given.
+            let tol = if k == 3 { 0.5 } else { 1e-9 };
+            assert!((got - want).abs() <= tol * want, "{}: {got} vs {want}", NETLIST[k].0);
         }
         let written = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();
         assert!(written.contains("weight = -0.777\n"), "a weight the chip holds is kept");
@@ -500,8 +500,7 @@ mod tests {
         assert!(off.is_empty(), "every weight is written as the chip holds it: {off:?}");
         let text = std::fs::read_to_string(dir.join("controllers.toml")).unwrap();
         assert_eq!(Controllers::parse(&text, "written").unwrap(), c.ctl);
-        let one_joint = std::fs::read_to_string(dir.join("one_joint.toml")).unwrap();
-        assert!(one_joint.contains("# Reciprocal inhibition between the antagonists."), "comments are kept");
+        assert!(written.contains("# Reciprocal inhibition between the antagonists."), "comments are kept");
         let reacher = compiler::netlist::load(&dir.join("reacher.toml")).unwrap();
         assert_eq!(read_netlist(&reacher), c.reacher_chip, "Reacher's joints keep their own values");
         std::fs::remove_dir_all(dir).unwrap();

@@ -72,12 +72,8 @@ enum Command {
         /// A controllers file (host-side gains, CPU network) instead of the shipped one.
         #[arg(long, value_name = "FILE")]
         controllers: Option<PathBuf>,
-        /// What every controller follows towards each target: the target at once
-        /// (`step`, the paper's), or a minimum-jerk path to it lasting BASE_S plus
-        /// PER_RAD_S per radian of the largest joint's distance (`min-jerk`, ours;
-        /// 1 s + 0.5 s/rad unless given as `min-jerk:BASE_S,PER_RAD_S`).
-        #[arg(long, default_value = "step", value_name = "step|min-jerk[:BASE_S,PER_RAD_S]")]
-        reference: host::reference::Reference,
+        #[command(flatten)]
+        reference: ReferenceArgs,
     },
     /// Replay a torque sequence open loop through the plant, one row per model step.
     Plant {
@@ -109,6 +105,17 @@ enum Command {
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
     },
+}
+
+/// What the controllers follow towards each target.
+#[derive(Args)]
+struct ReferenceArgs {
+    /// What every controller follows towards each target: the target at once
+    /// (`step`, the paper's), or a minimum-jerk path to it lasting BASE_S plus
+    /// PER_RAD_S per radian of the largest joint's distance (`min-jerk`, ours;
+    /// 1 s + 0.5 s/rad unless given as `min-jerk:BASE_S,PER_RAD_S`).
+    #[arg(long, default_value = "step", value_name = "step|min-jerk[:BASE_S,PER_RAD_S]")]
+    reference: host::reference::Reference,
 }
 
 /// How many movements a suite split draws.
@@ -200,12 +207,8 @@ enum Experiment {
         /// shipped one (one [[joint]] per arm joint).
         #[arg(long, value_name = "FILE")]
         netlist: Option<PathBuf>,
-        /// What every controller follows towards each target: the target at once
-        /// (`step`, the paper's), or a minimum-jerk path to it lasting BASE_S plus
-        /// PER_RAD_S per radian of the largest joint's distance (`min-jerk`, ours;
-        /// 1 s + 0.5 s/rad unless given as `min-jerk:BASE_S,PER_RAD_S`).
-        #[arg(long, default_value = "step", value_name = "step|min-jerk[:BASE_S,PER_RAD_S]")]
-        reference: host::reference::Reference,
+        #[command(flatten)]
+        reference: ReferenceArgs,
         /// Output directory.
         #[arg(long, default_value = "out/suite")]
         out: PathBuf,
@@ -309,7 +312,7 @@ fn run(cli: Cli) -> Result<()> {
         ablate,
         netlist,
         controllers: controllers_file,
-        reference,
+        reference: ReferenceArgs { reference },
     } = cli.command
     else {
         return match cli.command {
@@ -512,7 +515,7 @@ fn experiment(which: Experiment) -> Result<()> {
             size,
             controllers_file,
             netlist,
-            reference,
+            reference: ReferenceArgs { reference },
             out,
             json,
         } => {
