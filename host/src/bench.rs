@@ -1,5 +1,6 @@
 //! `host bench`: the link's round trip over iceoryx2 between two processes
-//! (write frame → run one timestep → read frame), and the closed loop's
+//! (write frame → run one timestep → read frame) beside a bare iceoryx2
+//! ping-pong and the embedded frame, timed in turn, and the closed loop's
 //! speed as a multiple of real time at a 1 ms control step.
 
 use std::path::Path;
@@ -80,6 +81,9 @@ fn start_server(
     Ok(server)
 }
 
+/// How many blocks the round trips of each kind are timed in, taking turns.
+const BLOCKS: usize = 10;
+
 /// (median, 99th percentile, count) of `times`.
 fn percentiles(mut times: Vec<f64>) -> (f64, f64, u64) {
     times.sort_by(f64::total_cmp);
@@ -107,32 +111,41 @@ pub fn bench(
         .iter()
         .map(|p| chip::link::frame::BiasEntry { cx: p.cx.to_word(), mant: 100, exp: 0 })
         .collect();
-    // Round trips of the frame over `link`, after a tenth as many to warm up.
-    let time = |link: &mut dyn Link| -> Result<(f64, f64, u64), HostError> {
-        let mut times = Vec::with_capacity(round_trips);
-        for i in 0..(round_trips + round_trips / 10) {
-            let frame = BiasFrame::new(i as u32, 1, &entries);
-            let t = Instant::now();
-            link.exchange(&frame)?;
-            if i >= round_trips / 10 {
-                times.push(t.elapsed().as_secs_f64() * 1e6);
-            }
-        }
-        Ok(percentiles(times))
-    };
-    let link_rt = time(&mut link)?;
     // The chip's own share: the same frames through the embedded link.
-    let chip_rt = time(&mut embedded_jaco()?.1)?;
+    let mut embedded = embedded_jaco()?.1;
     // The floor: a bare iceoryx2 ping-pong of the same frames against an
     // echo process, no chip and no checks behind it.
     let echo_board = format!("{board}-echo");
-    let frame = BiasFrame::new(0, 1, &entries);
-    let total = (round_trips + round_trips / 10) as u64;
-    let _echo = start_server(chipemu, &echo_board, &["--echo", &(total + 1).to_string()], &|| {
-        chip::link::ipc::ping(&echo_board, &frame, 1).is_ok()
+    let per_block = round_trips.div_ceil(BLOCKS).max(1);
+    let warm_up = (per_block / 10).max(10);
+    let echoed = (BLOCKS * (per_block + warm_up)) as u64;
+    let _echo = start_server(chipemu, &echo_board, &["--echo", &(echoed + 100).to_string()], &|| {
+        chip::link::ipc::EchoLink::connect(&echo_board)
+            .and_then(|mut e| e.exchange(&BiasFrame::new(u32::MAX, 1, &entries)))
+            .is_ok()
     })?;
-    let mut pings = chip::link::ipc::ping(&echo_board, &frame, total as usize)?;
-    let ping_rt = percentiles(pings.split_off(round_trips / 10));
+    let mut echo = chip::link::ipc::EchoLink::connect(&echo_board)?;
+    // The three are timed in turn, a block each, so that all three see the
+    // same phases of a shared machine; before each block the process timed
+    // last has stopped busy-polling, and the block's first frames warm up.
+    let mut links: [&mut dyn Link; 3] = [&mut link, &mut embedded, &mut echo];
+    let mut times: [Vec<f64>; 3] = Default::default();
+    let mut seq = 0u32;
+    for _ in 0..BLOCKS {
+        for (link, times) in links.iter_mut().zip(&mut times) {
+            std::thread::sleep(chip::link::ipc::HOT_POLL + Duration::from_millis(5));
+            for i in 0..per_block + warm_up {
+                let frame = BiasFrame::new(seq, 1, &entries);
+                seq = seq.wrapping_add(1);
+                let t = Instant::now();
+                link.exchange(&frame)?;
+                if i >= warm_up {
+                    times.push(t.elapsed().as_secs_f64() * 1e6);
+                }
+            }
+        }
+    }
+    let [link_rt, chip_rt, ping_rt] = times.map(percentiles);
     let mut out = vec![
         BenchLine { measure: "link_round_trip_us".into(), median: link_rt.0, p99: Some(link_rt.1), n: link_rt.2 },
         BenchLine { measure: "iceoryx2_ping_pong_us".into(), median: ping_rt.0, p99: Some(ping_rt.1), n: ping_rt.2 },

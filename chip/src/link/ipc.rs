@@ -42,7 +42,7 @@ fn control_timeout(op: u32) -> Duration {
     }
 }
 /// How long the server busy-polls after the last frame before it sleeps.
-const HOT_POLL: Duration = Duration::from_millis(20);
+pub const HOT_POLL: Duration = Duration::from_millis(20);
 /// How long an idle server sleeps between polls.
 const IDLE_SLEEP: Duration = Duration::from_micros(200);
 /// How often the server looks for control requests.
@@ -271,35 +271,48 @@ pub fn echo(board: &str, frames: u64) -> Result<(), LinkError> {
     Ok(())
 }
 
-/// The host end of [`echo`]: sends `frame` `n` times and returns each round
-/// trip in µs.
-pub fn ping(board: &str, frame: &BiasFrame, n: usize) -> Result<Vec<f64>, LinkError> {
-    quiet_logs();
-    let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
-    let (write_service, read_service) = frame_services(&node, board)?;
-    let out = write_service.publisher_builder().create().map_err(iox("the write publisher"))?;
-    let inp = read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?;
-    let mut times = Vec::with_capacity(n);
-    let wait = frame_timeout(frame.steps);
-    for i in 0..n {
-        let mut f = *frame;
-        f.seq = i as u32;
-        let t = Instant::now();
-        out.send_copy(f).map_err(iox("sending a bias frame"))?;
+/// The host end of [`echo`]: a [`Link`] whose frames are answered by the
+/// echo process, so that `host bench` times a bare ping-pong through the
+/// same calls as the chip's link.
+pub struct EchoLink {
+    _node: Node<ipc::Service>,
+    frames_out: Publisher<ipc::Service, BiasFrame, ()>,
+    frames_in: Subscriber<ipc::Service, SpikeFrame, ()>,
+    board: String,
+}
+
+impl EchoLink {
+    /// Connects to the echo process serving `board`.
+    pub fn connect(board: &str) -> Result<Self, LinkError> {
+        quiet_logs();
+        let node = NodeBuilder::new().create::<ipc::Service>().map_err(iox("creating the node"))?;
+        let (write_service, read_service) = frame_services(&node, board)?;
+        let frames_out = write_service.publisher_builder().create().map_err(iox("the write publisher"))?;
+        let frames_in = read_service.subscriber_builder().create().map_err(iox("the read subscriber"))?;
+        Ok(EchoLink { _node: node, frames_out, frames_in, board: board.to_string() })
+    }
+}
+
+impl Link for EchoLink {
+    fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
+        self.frames_out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
+        let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
         loop {
-            if let Some(reply) = inp.receive().map_err(iox("receiving a spike frame"))? {
-                if reply.seq == f.seq {
-                    break;
+            while let Some(reply) = self.frames_in.receive().map_err(iox("receiving a spike frame"))? {
+                if reply.seq == frame.seq {
+                    return Ok(*reply);
                 }
             }
-            if t.elapsed() > wait {
-                return Err(gone(board, wait));
+            if start.elapsed() > wait {
+                return Err(gone(&self.board, wait));
             }
             std::hint::spin_loop();
         }
-        times.push(t.elapsed().as_secs_f64() * 1e6);
     }
-    Ok(times)
+
+    fn reset(&mut self) -> Result<(), LinkError> {
+        Ok(())
+    }
 }
 
 /// Removes the stale ports of nodes whose process died; returns how many.
