@@ -9,7 +9,7 @@
 //! update, when its accumulators are in cache anyway; sums commute, so the
 //! order spikes arrive in changes nothing.
 
-use crate::arith::{bias_value, decay_trunc0_24, wrap_signed};
+use crate::arith::{bias_value, decay_trunc0, decay_trunc0_24, wrap_signed};
 use crate::image::{CoreImage, Image};
 use crate::mesh::Hops;
 use crate::routing::{self, CoreRoutes, Route, SynapseEntry, SynapseList};
@@ -125,27 +125,31 @@ struct Stack {
 #[allow(clippy::needless_range_loop)] // parallel arrays, all indexed by cx
 fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> [u32; 6] {
     let n = l.q.len();
+    // Every lane re-sliced to n, so that indexing by cx needs no bounds checks.
+    let (q, us, vs, refractory, spiked) =
+        (&mut l.q[..n], &mut l.u[..n], &mut l.v[..n], &mut l.refractory[..n], &mut l.spiked[..n]);
+    let (bias, kinds) = (&l.bias[..n], &kinds[..n]);
     let (vmin, vmax) = (cfg.vmin, cfg.vmax);
     let mut w = [0u32; 6];
     for cx in 0..n {
         let d = &cfg.dynamics[kinds[cx] as usize];
-        let q_raw = l.q[cx];
-        l.q[cx] = 0;
-        w[5] += u32::from((q_raw | l.u[cx] | l.v[cx] | l.bias[cx] | i32::from(l.refractory[cx])) != 0);
+        let q_raw = q[cx];
+        q[cx] = 0;
+        w[5] += u32::from((q_raw | us[cx] | vs[cx] | bias[cx] | i32::from(refractory[cx])) != 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
-        let u_raw = decay_trunc0_24(l.u[cx], d.r_u) + q0;
+        let u_raw = decay_trunc0(us[cx], d.r_u) + q0;
         let u = wrap_signed(u_raw, U_BITS);
-        l.u[cx] = u;
+        us[cx] = u;
         // Step 5: bias, then the join of the popped child values (§2).
-        let mut u2_raw = u + l.bias[cx];
+        let mut u2_raw = u + bias[cx];
         let tree = d.tree;
         if tree.pops > 0 {
             stack.len -= tree.pops as usize;
             u2_raw = join(tree.join, u2_raw, &stack.entries[stack.len..stack.len + tree.pops as usize]);
         }
         let u2 = wrap_signed(u2_raw, U_BITS);
-        let v_raw = decay_trunc0_24(l.v[cx], d.r_v) + u2;
-        let mut refr = i32::from(l.refractory[cx]);
+        let v_raw = decay_trunc0(vs[cx], d.r_v) + u2;
+        let mut refr = i32::from(refractory[cx]);
         let mut v = if refr > 0 { 0 } else { v_raw.max(vmin).min(vmax) };
         let cond = v > d.vth;
         let mut spike = false;
@@ -173,9 +177,9 @@ fn tree_run(l: Lanes<'_>, kinds: &[u8], cfg: &CoreConfig, stack: &mut Stack) -> 
             stack.entries[stack.len] = StackEntry { value, cond };
             stack.len += 1;
         }
-        l.v[cx] = v;
-        l.refractory[cx] = (refr - 1).max(0) as u8;
-        l.spiked[cx] = u8::from(spike);
+        vs[cx] = v;
+        refractory[cx] = (refr - 1).max(0) as u8;
+        spiked[cx] = u8::from(spike);
         w[0] += u32::from(q0 != q_raw);
         w[1] += u32::from(u != u_raw);
         w[2] += u32::from(u2 != u2_raw);
