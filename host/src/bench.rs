@@ -119,6 +119,7 @@ pub fn bench(
     let per_block = round_trips.div_ceil(BLOCKS).max(1);
     let warm_up = (per_block / 10).max(10);
     let echoed = (BLOCKS * (per_block + warm_up)) as u64;
+    // With room for the frames of the readiness check below.
     let _echo = start_server(chipemu, &echo_board, &["--echo", &(echoed + 100).to_string()], &|| {
         chip::link::ipc::EchoLink::connect(&echo_board)
             .and_then(|mut e| e.exchange(&BiasFrame::new(u32::MAX, 1, &entries)))

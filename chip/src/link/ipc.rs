@@ -295,23 +295,35 @@ impl EchoLink {
 
 impl Link for EchoLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
-        self.frames_out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
-        let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
-        loop {
-            while let Some(reply) = self.frames_in.receive().map_err(iox("receiving a spike frame"))? {
-                if reply.seq == frame.seq {
-                    return Ok(*reply);
-                }
-            }
-            if start.elapsed() > wait {
-                return Err(gone(&self.board, wait));
-            }
-            std::hint::spin_loop();
-        }
+        round_trip(&self.frames_out, &self.frames_in, frame, &self.board)
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
         Ok(())
+    }
+}
+
+/// Sends `frame` on `out` and spins until its reply arrives on `inp`
+/// (late replies to earlier frames are dropped), for at most
+/// [`frame_timeout`].
+fn round_trip(
+    out: &Publisher<ipc::Service, BiasFrame, ()>,
+    inp: &Subscriber<ipc::Service, SpikeFrame, ()>,
+    frame: &BiasFrame,
+    board: &str,
+) -> Result<SpikeFrame, LinkError> {
+    out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
+    let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
+    loop {
+        while let Some(reply) = inp.receive().map_err(iox("receiving a spike frame"))? {
+            if reply.seq == frame.seq {
+                return Ok(*reply);
+            }
+        }
+        if start.elapsed() > wait {
+            return Err(gone(board, wait));
+        }
+        std::hint::spin_loop();
     }
 }
 
@@ -462,36 +474,23 @@ impl IpcLink {
 
 impl Link for IpcLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
-        self.frames_out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
-        let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
-        loop {
-            while let Some(sample) = self.frames_in.receive().map_err(iox("receiving a spike frame"))? {
-                let reply = *sample;
-                if reply.seq != frame.seq {
-                    continue; // a late reply to an earlier frame
-                }
-                if let Some(e) = super::frame::FrameError::from_code(reply.status) {
-                    return Err(LinkError::Refused(e));
-                }
-                let expected = self.clock.map(|t| t.wrapping_add(frame.steps));
-                if expected.is_some_and(|t| t != reply.time_step) {
-                    self.clock = None;
-                    return Err(LinkError::Interrupted(format!(
-                        "the chip on board '{}' was reset or reloaded by another client during this run \
-                         (its step counter is {}, this run expected {})",
-                        self.board,
-                        reply.time_step,
-                        expected.unwrap_or_default()
-                    )));
-                }
-                self.clock = Some(reply.time_step);
-                return Ok(reply);
-            }
-            if start.elapsed() > wait {
-                return Err(gone(&self.board, wait));
-            }
-            std::hint::spin_loop();
+        let reply = round_trip(&self.frames_out, &self.frames_in, frame, &self.board)?;
+        if let Some(e) = super::frame::FrameError::from_code(reply.status) {
+            return Err(LinkError::Refused(e));
         }
+        let expected = self.clock.map(|t| t.wrapping_add(frame.steps));
+        if expected.is_some_and(|t| t != reply.time_step) {
+            self.clock = None;
+            return Err(LinkError::Interrupted(format!(
+                "the chip on board '{}' was reset or reloaded by another client during this run \
+                 (its step counter is {}, this run expected {})",
+                self.board,
+                reply.time_step,
+                expected.unwrap_or_default()
+            )));
+        }
+        self.clock = Some(reply.time_step);
+        Ok(reply)
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
