@@ -128,13 +128,14 @@ pub fn bench(
     let mut echo = chip::link::ipc::EchoLink::connect(&echo_board)?;
     // The three are timed in turn, a block each, so that all three see the
     // same phases of a shared machine; before each block the process timed
-    // last has stopped busy-polling, and the block's first frames warm up.
+    // last has backed off to its slowest polls, and the block's first frames
+    // warm up.
     let mut links: [&mut dyn Link; 3] = [&mut link, &mut embedded, &mut echo];
     let mut times: [Vec<f64>; 3] = Default::default();
     let mut seq = 0u32;
     for _ in 0..BLOCKS {
         for (link, times) in links.iter_mut().zip(&mut times) {
-            std::thread::sleep(chip::link::ipc::HOT_POLL + Duration::from_millis(5));
+            std::thread::sleep(chip::link::ipc::QUIET_AFTER);
             for i in 0..per_block + warm_up {
                 let frame = BiasFrame::new(seq, 1, &entries);
                 seq = seq.wrapping_add(1);

@@ -42,9 +42,21 @@ fn control_timeout(op: u32) -> Duration {
     }
 }
 /// How long the server busy-polls after the last frame before it sleeps.
-pub const HOT_POLL: Duration = Duration::from_millis(20);
-/// How long an idle server sleeps between polls.
+const HOT_POLL: Duration = Duration::from_millis(20);
+/// The shortest and the longest an idle server sleeps between polls.
 const IDLE_SLEEP: Duration = Duration::from_micros(200);
+const MAX_IDLE_SLEEP: Duration = Duration::from_millis(5);
+/// How long after its last frame a server sleeps its longest between polls.
+pub const QUIET_AFTER: Duration = HOT_POLL.saturating_add(MAX_IDLE_SLEEP.saturating_mul(8));
+
+/// How long a server idle for `idle` sleeps before it polls again: an
+/// eighth of that, within [IDLE_SLEEP, MAX_IDLE_SLEEP]. The first frame
+/// after a pause then waits at most an eighth of the pause, and a server
+/// left idle wakes 200 times a second rather than 5,000 (each wake-up takes
+/// the CPU from whatever runs beside it).
+fn idle_sleep(idle: Duration) -> Duration {
+    (idle / 8).clamp(IDLE_SLEEP, MAX_IDLE_SLEEP)
+}
 /// How often the server looks for control requests.
 const CONTROL_POLL: Duration = Duration::from_millis(1);
 /// Frames a subscriber buffers.
@@ -188,7 +200,7 @@ pub fn serve(
             last_cleanup = Instant::now();
             stats.cleaned += clean_dead_nodes();
         }
-        if node.wait(IDLE_SLEEP).is_err() {
+        if node.wait(idle_sleep(last_frame.elapsed())).is_err() {
             eprintln!("chipemu serve: terminated");
             return Ok(stats);
         }
@@ -264,7 +276,7 @@ pub fn echo(board: &str, frames: u64) -> Result<(), LinkError> {
             answered += 1;
             last = Instant::now();
         }
-        if last.elapsed() > HOT_POLL && node.wait(IDLE_SLEEP).is_err() {
+        if last.elapsed() > HOT_POLL && node.wait(idle_sleep(last.elapsed())).is_err() {
             return Ok(());
         }
     }
@@ -563,6 +575,15 @@ fn absent<E>(board: &str) -> impl Fn(E) -> LinkError + '_ {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn idle_servers_back_off_to_a_few_polls_a_second() {
+        assert_eq!(idle_sleep(HOT_POLL), Duration::from_micros(2500));
+        assert_eq!(idle_sleep(Duration::ZERO), IDLE_SLEEP);
+        assert_eq!(idle_sleep(QUIET_AFTER), MAX_IDLE_SLEEP);
+        assert_eq!(idle_sleep(Duration::from_millis(30)), Duration::from_micros(3750));
+        assert_eq!(idle_sleep(Duration::from_secs(3600)), MAX_IDLE_SLEEP);
+    }
 
     #[test]
     fn waits_grow_with_the_work_asked() {
