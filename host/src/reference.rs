@@ -77,7 +77,7 @@ impl std::fmt::Display for Reference {
 }
 
 /// The minimum-jerk position profile: 0 at 0, 1 at 1, at rest at both.
-fn min_jerk(x: f64) -> f64 {
+pub fn min_jerk(x: f64) -> f64 {
     x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
 }
 

@@ -16,6 +16,7 @@ use crate::acceptance::Check;
 pub use crate::experiment::Arm;
 use crate::experiment::Bench;
 use crate::metrics::{distance, smoothness, step_response};
+use crate::reference::min_jerk;
 use crate::run::{ControllerKind, HostError, Schedule, Trajectory};
 use crate::targets::{jaco_ik, reacher_ik, reacher_random_point, unit};
 
@@ -296,10 +297,9 @@ pub fn min_jerk_r2(speed: &[f64], dt: f64) -> f64 {
     }
     // τ₀(1 − τ₀) = √(threshold · (15/8) / 30).
     let tau0 = 0.5 * (1.0 - (1.0 - 4.0 * (SHAPE_THRESHOLD / 16.0).sqrt()).sqrt());
-    let position = |t: f64| t.powi(3) * (10.0 - 15.0 * t + 6.0 * t * t);
     let span = 1.0 - 2.0 * tau0;
     let duration = n as f64 * dt / span;
-    let amplitude = dist / (position(1.0 - tau0) - position(tau0));
+    let amplitude = dist / (min_jerk(1.0 - tau0) - min_jerk(tau0));
     let model = |k: usize| {
         let tau = tau0 + span * (k as f64 + 0.5) / n as f64;
         amplitude / duration * 30.0 * tau * tau * (1.0 - tau).powi(2)
