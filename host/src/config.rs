@@ -14,6 +14,8 @@ pub const MAX_WINDOW: usize = 10_000;
 /// The longest twitch, ms: one that lasts as long as the arm's own time
 /// constant no longer stops the joint sooner than an impulse does.
 pub const MAX_TWITCH_MS: f64 = 1000.0;
+/// The slowest GO signal a controllers file may ask for, ms.
+pub const MAX_GO_MS: f64 = 10_000.0;
 
 /// One arm's controller parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -107,6 +109,14 @@ impl Controllers {
                     ));
                 }
             }
+            for (key, value) in [("go_ms", s.go_ms), ("chip_go_ms", s.chip_go_ms)] {
+                match value {
+                    Some(v) if !(0.0..=MAX_GO_MS).contains(&v) => {
+                        return Err(format!("{arm}.snn.{key} = {v} is outside 0..={MAX_GO_MS}"));
+                    }
+                    _ => {}
+                }
+            }
             if !(1..=MAX_WINDOW).contains(&s.velocity_window_steps) {
                 return Err(format!(
                     "{arm}.snn.velocity_window_steps = {} is outside 1..={MAX_WINDOW}",
@@ -166,6 +176,7 @@ mod tests {
                 SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\nefference_copy = true\n"),
                 "jaco.snn.efference_copy = true: Jaco's spikes move commanded angles",
             ),
+            (SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\ngo_ms = -1\n"), "jaco.snn.go_ms = -1 is outside 0..=10000"),
             (
                 SHIPPED.replace("\ntwitch_ms = 200.0\n", "\ntwitch_ms = 5000\n"),
                 "reacher.snn.twitch_ms = 5000 is outside 0..=1000",

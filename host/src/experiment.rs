@@ -27,8 +27,9 @@ pub const REACHER_TARGET: [f64; 3] = [0.15, 0.10, 0.01];
 pub const REACHER_SECONDS: f64 = 4.0;
 /// Experiment 4: this many seeded random Reacher targets, one per interval.
 pub const HUMAN_TARGETS: usize = 8;
-/// Experiment 4's interval, s.
-pub const HUMAN_INTERVAL_S: f64 = 2.0;
+/// Experiment 4's interval, s: the movement suite's window, as long as
+/// the CPU network's reaches take with their GO signal.
+pub const HUMAN_INTERVAL_S: f64 = 3.0;
 /// Experiment 4's seed.
 pub const HUMAN_SEED: u64 = 1;
 

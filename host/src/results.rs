@@ -487,12 +487,25 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          were never tuned on these movements. The second table holds the \
          spiking controllers to our acceptance bounds for movements they never \
          saw; a FAIL there is a gap we have not closed yet, not a failed run \
-         (the command fails only on the checks at the top of the page). No \
-         controller here, the baselines included, reaches the min-jerk R² bound: \
-         the bell is the speed profile of a planned movement, and a feedback loop \
-         driven by a step target peaks early and tails off (a continuous, \
-         critically damped second-order loop scores −0.37 by the same measure; \
-         section 8 gives every controller a planned reference). \
+         (the command fails only on the checks at the top of the page). A \
+         feedback loop driven by a step target peaks early and tails off (a \
+         continuous, critically damped second-order loop scores −0.37 against \
+         the minimum-jerk bell by the same measure; section 8 gives every \
+         controller a planned reference instead). Reacher's CPU network has a \
+         GO signal (ours, after the GO signal of Bullock and Grossberg's VITE \
+         model of reaching): every joint's error current is scaled by one gain, \
+         G = t² / (t² + T²), t since the target changed, T = 1.2 s (`go_ms` in \
+         host/controllers.toml). The joints then start gently, speed up \
+         together in proportion to their errors and arrive together, and the \
+         speed profile comes close to a bell (with a gain that grows as t², the \
+         error falls as exp(−t³/3T²), and that movement's speed scores 0.94). It \
+         makes the movements slower (the median step settles in about 1.8 s \
+         instead of 1.0 s); where a joint's motor units reach their top rate the \
+         speed still has a plateau. The chip networks and Jaco's CPU network \
+         have none yet: with one, Jaco's largest movements, capped by the \
+         motor units' rate, no longer arrived before their holds, and Reacher's \
+         chip network (whose facilitation lags the error) still peaked early and \
+         failed holds. \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 6.5 mrad), so a \
          spiking controller that ends within one step may never enter it. \
@@ -556,8 +569,9 @@ fn planned_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          not from the networks: the baselines' R² rises with it too (Reacher's \
          joint baseline to {rp:.2}, Jaco's OSC to {jo:.2}), and with the same plan \
          the CPU network is smoother than the OSC on {rs} reaches on Reacher and \
-         {js} on Jaco. Section 7, toward steps, is the paper's setting and the one \
-         its claims are judged on.\n",
+         {js} on Jaco. The GO signal is off toward a planned reference, which \
+         starts each movement gently itself. Section 7, toward steps, is the \
+         paper's setting and the one its claims are judged on.\n",
         reference = first.reference,
         rc = r2("reacher", "snn-cpu"),
         rh = r2("reacher", "snn-chip"),
@@ -707,9 +721,10 @@ fn ablation_ranking(rows: &[SmoothRow]) -> String {
 
 const ABLATION_NOTES: &str = "\
 The full \
-network's speed rises over about 0.3 s as facilitation builds up, holds a \
-plateau (the motor units' rate) and falls as the error shrinks; it stops \
-at about 1.3 s. Without PSI it rises faster; without facilitation as well \
+network's speed rises over about 0.8 s as its GO signal (ours; section 7) \
+and facilitation build up, holds a plateau (the motor units' top rate) and \
+falls as the error shrinks; it stops at about 2.1 s. Without PSI it rises \
+faster; without facilitation as well \
 it starts at once, overshoots, and keeps correcting around the target for \
 the rest of the run (the later speed peaks). \
 One parameter departs from the paper: U_PSI. With the paper's 0.005 the PSI \
@@ -835,7 +850,14 @@ than the OSC on 34 instead of 30 reaches. And Jaco's chip angle step went \
 from 1.6 to 1.65 mrad (a top joint speed of about 0.55 rad/s), on larger \
 draws of the tuning split: with 8 steps per joint, the largest steps were \
 still arriving when their hold began and failed 1 of 68 holds at 1.6 mrad, \
-none at 1.65; with 40 reaches it stayed smoother than the OSC on 36.";
+none at 1.65; with 40 reaches it stayed smoother than the OSC on 36. \
+Last, Reacher's CPU network got its GO signal (section 7): its half-rise \
+time was chosen by hand on a larger draw of the tuning split (8 steps per \
+joint, 40 reaches), where 1.0 s left the median R² at 0.77, 1.3 s failed \
+one hold of 56, and 1.1, 1.2 and 1.4 s passed every criterion, 1.2 s with \
+the most room on the holds (worst 0.6 mm); the network's other values are as before. Section 4's targets came \
+every 2 s until then; with the GO signal a reach takes up to about 3 s, \
+the suite's movement window, so they now come every 3 s.";
 
 #[cfg(test)]
 mod tests {

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::encode::{joint_ports, Encoding, JointPorts, VelocityWindow};
 use crate::metrics::{smoothness, step_response, Smoothness, StepResponse};
-use crate::reference::Planner;
+use crate::reference::{Planner, Reference};
 
 /// A run could not be done.
 #[derive(Debug, thiserror::Error)]
@@ -114,6 +114,15 @@ pub struct SnnSettings {
     /// The chip network's efference copy where it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chip_efference_copy: Option<bool>,
+    /// The CPU network's GO signal, ms (ours; 0 or absent: none): the error
+    /// currents are scaled by [`crate::encode::go_gain`], which rises from
+    /// 0 when the target changes and reaches ½ after this long. Off toward
+    /// a planned (minimum-jerk) reference, which starts gently itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub go_ms: Option<f64>,
+    /// The chip network's GO signal where it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chip_go_ms: Option<f64>,
     /// Joint-space tracking gains of the commanded angles.
     pub joint_kp: f64,
     /// Joint-space damping gain.
@@ -147,6 +156,16 @@ impl SnnSettings {
         let cpu = self.efference_copy.unwrap_or(false);
         match controller {
             ControllerKind::SnnChip => self.chip_efference_copy.unwrap_or(cpu),
+            _ => cpu,
+        }
+    }
+
+    /// The half-rise time of `controller`'s GO signal, ms
+    /// ([`SnnSettings::go_ms`]; 0: none).
+    pub fn go_ms(&self, controller: ControllerKind) -> f64 {
+        let cpu = self.go_ms.unwrap_or(0.0);
+        match controller {
+            ControllerKind::SnnChip => self.chip_go_ms.unwrap_or(cpu),
             _ => cpu,
         }
     }
@@ -230,15 +249,14 @@ impl Trajectory {
 /// Joint targets that take effect at given times (the first at t = 0).
 pub type Schedule<const N: usize = 6> = Vec<(f64, [f64; N])>;
 
+/// The schedule's entry in force at time `t`: since when, and the target.
+fn entry_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> (f64, [f64; N]) {
+    *schedule.iter().rev().find(|(from, _)| *from <= t + 1e-12).or(schedule.first()).expect("a schedule has a target")
+}
+
 /// The target in force at time `t`.
 fn target_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> [f64; N] {
-    schedule
-        .iter()
-        .rev()
-        .find(|(from, _)| *from <= t + 1e-12)
-        .or(schedule.first())
-        .map(|s| s.1)
-        .expect("a schedule has a target")
+    entry_at(schedule, t).1
 }
 
 /// How motor spikes move an arm (paper §II-C).
@@ -318,7 +336,7 @@ pub struct ArmSetup<const N: usize> {
     /// SNN timesteps (1 ms each) per plant step.
     pub snn_steps_per_plant_step: u32,
     /// What every controller follows towards each target.
-    pub reference: crate::reference::Reference,
+    pub reference: Reference,
 }
 
 /// Jaco2: joint 1 leads 2, joints 1 and 2 lead 3–6; angle increments; one
@@ -545,6 +563,11 @@ pub fn run_schedule<const N: usize>(
     }
     let cfg = snn.map_or(setup.tuning.snn, |c| c.settings);
     let step_rad = cfg.angle_step(controller);
+    // A planned reference already starts and ends each movement gently.
+    let go_ms = match setup.reference {
+        Reference::Step => cfg.go_ms(controller),
+        Reference::MinJerk { .. } => 0.0,
+    };
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
@@ -623,6 +646,10 @@ pub fn run_schedule<const N: usize>(
         let goal = plan.at(s.t, goal_at(s.t));
         let vel: Vec<f64> = (0..N).map(|j| windows[j].push(s.q[j])).collect();
         let seen = s.q + in_flight.front().copied().unwrap_or_else(SVector::zeros);
+        // The GO signal scales every joint's error alike: the network is
+        // given a goal that far from where it sees the joint.
+        let go = crate::encode::go_gain(s.t - entry_at(schedule, s.t).0, go_ms);
+        let goal = if go < 1.0 { seen + (goal - seen) * go } else { goal };
         let counts = motor(step, &seen, &goal, &vel, &mut rec)?;
         let u = match twitch {
             None => {
@@ -898,6 +925,36 @@ mod tests {
     /// Under the shipped settings, Reacher's CPU network on a short step
     /// overshoots by less than half an angle step with its efference copy;
     /// without it, it sends spikes the twitches in flight already cover.
+    #[test]
+    fn the_go_signal_makes_a_reach_a_bell_and_brings_the_joints_in_together() {
+        // A reach that moves both joints, by 0.6 and 0.3 rad.
+        let tuning = crate::config::shipped().reacher;
+        let target = [0.6, -0.3];
+        let reach = |go_ms: f64| {
+            let mut snn = tuning.snn;
+            snn.go_ms = Some(go_ms);
+            let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
+            setup.tuning.snn = snn;
+            let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+            let run =
+                run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], 3.0, None, None, &mut |_| {}).unwrap();
+            let dt = setup.arm.timestep;
+            let speed: Vec<f64> = run.ee.windows(2).map(|w| crate::metrics::distance(&w[0], &w[1]) / dt).collect();
+            let span = crate::suite::moving_span(&speed).unwrap();
+            let r2 = crate::suite::min_jerk_r2(&speed[span], dt);
+            // When each joint has covered 90 % of its way.
+            let arrival = |j: usize| run.q.iter().position(|q| q[j] / target[j] >= 0.9).map(|k| run.t[k]);
+            (r2, arrival(0).zip(arrival(1)).map(|(a, b)| (a - b).abs()))
+        };
+        let shipped = tuning.snn.go_ms.unwrap();
+        let ((with, with_gap), (without, without_gap)) = (reach(shipped), reach(0.0));
+        eprintln!("R² {with} / {without}, arrival gap {with_gap:?} / {without_gap:?}");
+        assert!(with >= 0.8, "with the GO signal: R² {with}");
+        assert!(without < 0.5, "without: R² {without}");
+        let (with_gap, without_gap) = (with_gap.unwrap(), without_gap.unwrap());
+        assert!(with_gap < without_gap, "joints 90 % of the way {with_gap} s apart, without GO {without_gap} s");
+    }
+
     #[test]
     fn the_efference_copy_keeps_a_short_step_from_overshooting() {
         let tuning = crate::config::shipped().reacher;
