@@ -494,7 +494,7 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          controller a planned reference instead). Reacher's CPU network has a \
          GO signal (ours, after the GO signal of Bullock and Grossberg's VITE \
          model of reaching): every joint's error current is scaled by one gain, \
-         G = t² / (t² + T²), t since the target changed, T = 1.2 s (`go_ms` in \
+         G = t² / (t² + T²), t since the target changed, T = {go_s} s (`go_ms` in \
          host/controllers.toml). The joints then start gently, speed up \
          together in proportion to their errors and arrive together, and the \
          speed profile comes close to a bell (with a gain that grows as t², the \
@@ -528,6 +528,7 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          (compiler/netlists/reacher_joint.toml says why).\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
+        go_s = crate::config::shipped().reacher.snn.go_ms.unwrap_or(0.0) / 1e3,
     );
     arm_tables(w, arms, figs);
 }
