@@ -922,23 +922,23 @@ mod tests {
         assert!(impulse.remaining.len() > 20, "an impulse coasts: {} steps", impulse.remaining.len());
     }
 
-    /// Under the shipped settings, Reacher's CPU network on a short step
-    /// overshoots by less than half an angle step with its efference copy;
-    /// without it, it sends spikes the twitches in flight already cover.
+    /// Reacher's CPU network from rest at 0 toward `target` for `secs`
+    /// under `snn`; the run and the plant's time step.
+    fn reacher_cpu(snn: SnnSettings, target: [f64; 2], secs: f64) -> (Trajectory, f64) {
+        let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
+        setup.tuning.snn = snn;
+        let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+        let run = run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], secs, None, None, &mut |_| {}).unwrap();
+        (run, setup.arm.timestep)
+    }
+
     #[test]
     fn the_go_signal_makes_a_reach_a_bell_and_brings_the_joints_in_together() {
         // A reach that moves both joints, by 0.6 and 0.3 rad.
         let tuning = crate::config::shipped().reacher;
         let target = [0.6, -0.3];
         let reach = |go_ms: f64| {
-            let mut snn = tuning.snn;
-            snn.go_ms = Some(go_ms);
-            let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
-            setup.tuning.snn = snn;
-            let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
-            let run =
-                run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], 3.0, None, None, &mut |_| {}).unwrap();
-            let dt = setup.arm.timestep;
+            let (run, dt) = reacher_cpu(SnnSettings { go_ms: Some(go_ms), ..tuning.snn }, target, 3.0);
             let speed: Vec<f64> = run.ee.windows(2).map(|w| crate::metrics::distance(&w[0], &w[1]) / dt).collect();
             let span = crate::suite::moving_span(&speed).unwrap();
             let r2 = crate::suite::min_jerk_r2(&speed[span], dt);
@@ -955,18 +955,15 @@ mod tests {
         assert!(with_gap < without_gap, "joints 90 % of the way {with_gap} s apart, without GO {without_gap} s");
     }
 
+    /// Under the shipped settings, Reacher's CPU network on a short step
+    /// overshoots by less than half an angle step with its efference copy;
+    /// without it, it sends spikes the twitches in flight already cover.
     #[test]
     fn the_efference_copy_keeps_a_short_step_from_overshooting() {
         let tuning = crate::config::shipped().reacher;
         let overshoot = |copy: bool| {
-            let mut snn = tuning.snn;
-            snn.efference_copy = Some(copy);
-            let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
-            setup.tuning.snn = snn;
-            let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
             let target = [0.06, 0.0];
-            let run =
-                run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], 2.0, None, None, &mut |_| {}).unwrap();
+            let (run, _) = reacher_cpu(SnnSettings { efference_copy: Some(copy), ..tuning.snn }, target, 2.0);
             run.q.iter().map(|q| q[0] - target[0]).fold(f64::MIN, f64::max)
         };
         let step = tuning.snn.angle_step_rad;
