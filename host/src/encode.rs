@@ -7,20 +7,23 @@ use chip::types::CxAddr;
 use chip::Image;
 
 /// The GO signal's gain `since_s` seconds after the target changed:
-/// t² / (t² + T²) with T = `half_rise_ms` (1 when T is 0: no GO signal).
+/// min(1, 2t² / (t² + T²)) with T = `rise_ms`, fully on from T on (1 when
+/// T is 0: no GO signal).
 ///
-/// Ours, after the GO signal of Bullock and Grossberg's VITE model: a
-/// gain on the error that every joint shares and that rises from zero
-/// when a movement starts. A joint then moves at a speed proportional to
-/// its error times this gain, so all joints start gently, accelerate
-/// together and arrive together, and the speed profile is close to a bell
-/// (its error falls as exp(−∫G dt), about exp(−t³/3T²) at first).
-pub fn go_gain(since_s: f64, half_rise_ms: f64) -> f64 {
-    if half_rise_ms <= 0.0 {
+/// Ours, after the GO signal of Bullock and Grossberg's VITE model, whose
+/// t² / (t² + T²) this is, doubled so that it is fully on by T rather than
+/// creeping up through the hold that follows: a gain on the error that
+/// every joint shares and that rises from zero when a movement starts. A
+/// joint then moves at a speed proportional to its error times this gain,
+/// so all joints start gently, accelerate together and arrive together,
+/// and the speed profile is close to a bell (under a gain that grows as
+/// t², the error falls as exp(−t³/3T²)).
+pub fn go_gain(since_s: f64, rise_ms: f64) -> f64 {
+    if rise_ms <= 0.0 {
         return 1.0;
     }
-    let u = since_s.max(0.0) * 1e3 / half_rise_ms;
-    u * u / (1.0 + u * u)
+    let u = since_s.max(0.0) * 1e3 / rise_ms;
+    (2.0 * u * u / (1.0 + u * u)).min(1.0)
 }
 
 /// Where one joint's controller lives in an image.
@@ -192,14 +195,16 @@ mod tests {
     }
 
     #[test]
-    fn the_go_signal_rises_from_zero_to_one() {
+    fn the_go_signal_rises_from_zero_to_one_by_its_rise_time() {
         assert_eq!(go_gain(0.7, 0.0), 1.0, "no GO signal: the full error");
-        assert_eq!(go_gain(0.0, 1200.0), 0.0, "nothing at the start of a movement");
-        assert_eq!(go_gain(-1.0, 1200.0), 0.0);
-        assert!((go_gain(1.2, 1200.0) - 0.5).abs() < 1e-12, "half after its half-rise time");
-        assert!((go_gain(3.6, 1200.0) - 0.9).abs() < 1e-12);
-        let g: Vec<f64> = (0..100).map(|k| go_gain(k as f64 * 0.05, 1200.0)).collect();
-        assert!(g.windows(2).all(|w| w[0] < w[1] && w[1] < 1.0), "rises and stays below 1");
+        assert_eq!(go_gain(0.0, 2400.0), 0.0, "nothing at the start of a movement");
+        assert_eq!(go_gain(-1.0, 2400.0), 0.0);
+        // 2u² / (1 + u²) at u = 1/√3 is ½.
+        assert!((go_gain(2.4 / 3f64.sqrt(), 2400.0) - 0.5).abs() < 1e-12);
+        assert_eq!(go_gain(2.4, 2400.0), 1.0, "fully on at its rise time");
+        assert_eq!(go_gain(9.0, 2400.0), 1.0, "and after");
+        let g: Vec<f64> = (0..48).map(|k| go_gain(k as f64 * 0.05, 2400.0)).collect();
+        assert!(g.windows(2).all(|w| w[0] < w[1] && w[1] < 1.0), "rises until then");
     }
 
     #[test]

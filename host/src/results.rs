@@ -491,21 +491,24 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          feedback loop driven by a step target peaks early and tails off (a \
          continuous, critically damped second-order loop scores −0.37 against \
          the minimum-jerk bell by the same measure; section 8 gives every \
-         controller a planned reference instead). Reacher's CPU network has a \
-         GO signal (ours, after the GO signal of Bullock and Grossberg's VITE \
+         controller a planned reference instead). Reacher's networks have a GO \
+         signal (ours, after the GO signal of Bullock and Grossberg's VITE \
          model of reaching): every joint's error current is scaled by one gain, \
-         G = t² / (t² + T²), t since the target changed, T = {go_s} s (`go_ms` in \
-         host/controllers.toml). The joints then start gently, speed up \
-         together in proportion to their errors and arrive together, and the \
-         speed profile comes close to a bell (with a gain that grows as t², the \
-         error falls as exp(−t³/3T²), and that movement's speed scores 0.94). It \
-         makes the movements slower (the median step settles in about 1.8 s \
-         instead of 1.0 s); where a joint's motor units reach their top rate the \
-         speed still has a plateau. The chip networks and Jaco's CPU network \
-         have none yet: with one, Jaco's largest movements, capped by the \
-         motor units' rate, no longer arrived before their holds, and Reacher's \
-         chip network (whose facilitation lags the error) still peaked early and \
-         failed holds. \
+         G = min(1, 2t² / (t² + T²)), t since the target changed, fully on after \
+         T = {go_s} s on the CPU network and {chip_go_s:.2} s on the chip (`go_ms` and \
+         `chip_go_ms` in host/controllers.toml). The joints then start gently, \
+         speed up together in proportion to their errors and arrive together, \
+         and the speed profile comes close to a bell (under a gain that grows as \
+         t², the error falls as exp(−t³/3T²), and that movement's speed scores \
+         0.94). It makes the movements slower (the CPU network's median step \
+         settled in 1.0 s without it); where a joint's motor units reach their \
+         top rate the speed still has a plateau. VITE's own t² / (t² + T²), \
+         which keeps rising through the hold, left the chip network firing \
+         late corrections there. On the chip the fine motor units now fire at \
+         most every 4 steps instead of every 50 (at one step every 50 ms they \
+         crept the last tenth of a radian at constant speed). Jaco's networks \
+         have no GO signal yet: with one, their largest movements, capped by \
+         the motor units' rate, no longer arrived before their holds. \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 6.5 mrad), so a \
          spiking controller that ends within one step may never enter it. \
@@ -528,7 +531,8 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          (compiler/netlists/reacher_joint.toml says why).\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
-        go_s = crate::config::shipped().reacher.snn.go_ms.unwrap_or(0.0) / 1e3,
+        go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnCpu(Default::default())) / 1e3,
+        chip_go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnChip) / 1e3,
     );
     arm_tables(w, arms, figs);
 }

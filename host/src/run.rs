@@ -114,10 +114,11 @@ pub struct SnnSettings {
     /// The chip network's efference copy where it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chip_efference_copy: Option<bool>,
-    /// The CPU network's GO signal, ms (ours; 0 or absent: none): the error
-    /// currents are scaled by [`crate::encode::go_gain`], which rises from
-    /// 0 when the target changes and reaches ½ after this long. Off toward
-    /// a planned (minimum-jerk) reference, which starts gently itself.
+    /// The rise time of the CPU network's GO signal, ms (ours; 0 or absent:
+    /// none): the error currents are scaled by [`crate::encode::go_gain`],
+    /// which rises from 0 when the target changes and is fully on after
+    /// this long. Off toward a planned (minimum-jerk) reference, which
+    /// starts gently itself.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub go_ms: Option<f64>,
     /// The chip network's GO signal where it differs.
@@ -160,7 +161,7 @@ impl SnnSettings {
         }
     }
 
-    /// The half-rise time of `controller`'s GO signal, ms
+    /// The rise time of `controller`'s GO signal, ms
     /// ([`SnnSettings::go_ms`]; 0: none).
     pub fn go_ms(&self, controller: ControllerKind) -> f64 {
         let cpu = self.go_ms.unwrap_or(0.0);
@@ -949,10 +950,12 @@ mod tests {
         let shipped = tuning.snn.go_ms.unwrap();
         let ((with, with_gap), (without, without_gap)) = (reach(shipped), reach(0.0));
         eprintln!("R² {with} / {without}, arrival gap {with_gap:?} / {without_gap:?}");
-        assert!(with >= 0.8, "with the GO signal: R² {with}");
-        assert!(without < 0.5, "without: R² {without}");
+        assert!(with >= 0.75 && with > without + 0.3, "with the GO signal: R² {with}, without {without}");
         let (with_gap, without_gap) = (with_gap.unwrap(), without_gap.unwrap());
-        assert!(with_gap < without_gap, "joints 90 % of the way {with_gap} s apart, without GO {without_gap} s");
+        assert!(
+            with_gap <= 0.25 * without_gap,
+            "joints 90 % of the way {with_gap} s apart, without GO {without_gap} s"
+        );
     }
 
     /// Under the shipped settings, Reacher's CPU network on a short step

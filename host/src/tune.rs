@@ -200,6 +200,14 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.encoding.velocity_gain", 0.005, 5.0, reacher.snn.encoding.velocity_gain),
             knob!("reacher.snn.encoding.error_deadband_rad", 0.0005, 0.01, reacher.snn.encoding.error_deadband_rad),
             chip_step_knob!("reacher.snn.chip_angle_step_rad", 0.002, 0.02, reacher),
+            // Fully on before the suite's holds begin.
+            Knob {
+                name: "reacher.snn.chip_go_ms",
+                lo: 500.0,
+                hi: 2900.0,
+                get: |c| c.ctl.reacher.snn.go_ms(ControllerKind::SnnChip),
+                set: |c, v| c.ctl.reacher.snn.chip_go_ms = Some(v),
+            },
         ]
         .into_iter()
         .chain(netlist_knobs!(reacher_chip, 6.0))
@@ -234,27 +242,39 @@ fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> 
     let angle_step =
         |name: &str| kinds.iter().find(|k| k.name() == name).map_or(snn.angle_step_rad, |&k| snn.angle_step(k));
     let reference = |movement: &str| rows.iter().find(|o| o.controller == osc.name() && o.movement == movement);
-    Ok(rows
+    // The speed profile's shape: the median min-jerk R² of each spiking
+    // controller, short of 0.85 (weighed to count as much as the settling
+    // times of the whole split).
+    let bell: f64 = kinds[..2]
         .iter()
-        .filter(|r| r.controller != osc.name())
-        .map(|r| {
-            let short =
-                if r.movement.starts_with("step") { r.final_error_rad - angle_step(&r.controller) } else { 0.0 };
-            let rougher = match reference(&r.movement) {
-                Some(o) if r.movement.starts_with("reach") => {
-                    (r.peak_jerk / o.peak_jerk - 0.8).max(0.0) + (o.ldlj + 0.2 - r.ldlj).max(0.0)
-                }
-                _ => 0.0,
-            };
-            0.1 * (r.overshoot_pct - 2.0).max(0.0)
-                + 20.0 * short.max(0.0)
-                + 200.0 * (r.final_distance_m - 0.005).max(0.0)
-                + 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0)
-                + 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0)
-                + 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S)
-                + 0.5 * rougher
+        .map(|k| {
+            let r2: Vec<Option<f64>> =
+                rows.iter().filter(|r| r.controller == k.name()).map(|r| Some(r.min_jerk_r2)).collect();
+            (0.85 - suite::spread(&r2, true).median).max(0.0)
         })
-        .sum())
+        .sum();
+    Ok(100.0 * bell
+        + rows
+            .iter()
+            .filter(|r| r.controller != osc.name())
+            .map(|r| {
+                let short =
+                    if r.movement.starts_with("step") { r.final_error_rad - angle_step(&r.controller) } else { 0.0 };
+                let rougher = match reference(&r.movement) {
+                    Some(o) if r.movement.starts_with("reach") => {
+                        (r.peak_jerk / o.peak_jerk - 0.8).max(0.0) + (o.ldlj + 0.2 - r.ldlj).max(0.0)
+                    }
+                    _ => 0.0,
+                };
+                0.1 * (r.overshoot_pct - 2.0).max(0.0)
+                    + 20.0 * short.max(0.0)
+                    + 200.0 * (r.final_distance_m - 0.005).max(0.0)
+                    + 200.0 * (r.rest_ee_pp_m - 0.001).max(0.0)
+                    + 0.02 * (r.rest_spikes_per_s.unwrap_or(0.0) - 2.0).max(0.0)
+                    + 0.1 * r.settling_2pct_s.unwrap_or(2.0 * suite::MOVE_S)
+                    + 0.5 * rougher
+            })
+            .sum::<f64>())
 }
 
 /// The loss of a candidate on `nets` (Jaco, Reacher): 0 when every

@@ -10,8 +10,9 @@ from the shipped controllers), sends one bias frame that runs 20 chip steps
 of 1 ms, and turns the returned motor spikes into torques as `host run --arm
 reacher` does: each spike is a twitch, a calibrated torque profile that
 moves its joint one angle step and stops it there. The error the network
-sees counts the twitches still under way (an efference copy). The target is
-reached through the arm's inverse kinematics.
+sees counts the twitches still under way (an efference copy) and is scaled
+by the controllers' GO signal, which rises from 0 at the start of each
+episode. The target is reached through the arm's inverse kinematics.
 
 Gymnasium holds each action for two 10 ms MuJoCo steps, so each twitch's
 torques are averaged in pairs; the arm ends within a few mm of where the
@@ -64,6 +65,15 @@ def per_env_step(twitch, plant_steps):
     return held, left
 
 
+def go_gain(t, rise_s):
+    """The GO signal t seconds into a movement, as the host computes it:
+    min(1, 2t² / (t² + T²)), fully on from its rise time T on."""
+    if rise_s <= 0:
+        return 1.0
+    u = t / rise_s
+    return min(1.0, 2 * u * u / (1 + u * u))
+
+
 def bias(value, scale, max_bias):
     """A bias in voltage units as (mantissa, exponent), as the host encodes it."""
     b = min(max(value, 0.0), max_bias) * scale
@@ -83,7 +93,9 @@ def main():
 
     image = chipemu.shipped("reacher")
     scale = image.report()["scale"]
-    enc = chipemu.controllers()["reacher"]["snn"]["encoding"]
+    snn = chipemu.controllers()["reacher"]["snn"]
+    enc = snn["encoding"]
+    go_rise_s = snn.get("chip_go_ms", snn.get("go_ms", 0.0)) / 1000
     twitch = chipemu.reacher_twitch()  # the chip network's angle step and twitch
     env = gym.make("Reacher-v5")
     gear = env.unwrapped.model.actuator_gear[:, 0]
@@ -107,11 +119,12 @@ def main():
             torque_due = np.zeros((len(held), 2))
             angle_due = np.zeros((len(left) + 1, 2))
             dist = []
-            for _ in range(a.seconds * 50):
+            for k in range(a.seconds * 50):
                 q, qd = data.qpos[:2] + angle_due[0], data.qvel[:2]
+                go = go_gain(k * env.unwrapped.dt, go_rise_s)
                 mant, exp = {}, {}
                 for j, name in enumerate(JOINTS):
-                    e = q[j] - goal[j]
+                    e = go * (q[j] - goal[j])
                     e = math.copysign(max(abs(e) - enc["error_deadband_rad"], 0.0), e)
                     for port, value in ((f"{name}.eppc_pos", enc["error_gain"] * e),
                                         (f"{name}.eppc_neg", -enc["error_gain"] * e),
