@@ -230,7 +230,8 @@ fn bench(c: &Candidate, nets: &(Network, Network)) -> Result<Bench, HostError> {
 /// overshoot ≤ 2 %, within 5 mm by the end of the movement window, still
 /// and silent in the hold, a step's joint within one angle step of its
 /// target, a reach smoother than the OSC's (filtered peak jerk and LDLJ,
-/// with a margin), and settled in the 2 % band soon.
+/// with a margin), settled in the 2 % band soon, and a median min-jerk R²
+/// of 0.85 or more.
 fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> {
     let osc = ControllerKind::Pid;
     let kinds = [ControllerKind::SnnChip, suite::CONTROLLERS[2], osc];
