@@ -149,6 +149,33 @@ macro_rules! chip_step_knob {
     };
 }
 
+/// The range searched for a GO signal's rise time, ms: fully on before
+/// the suite's holds begin.
+const GO_MS: (f64, f64) = (500.0, 2900.0);
+
+/// The GO signal of `arm`'s CPU network (`go_ms`) or chip network
+/// (`chip_go_ms`, the CPU network's until set).
+macro_rules! go_knob {
+    ($name:literal, $arm:ident, go_ms) => {
+        Knob {
+            name: $name,
+            lo: GO_MS.0,
+            hi: GO_MS.1,
+            get: |c| c.ctl.$arm.snn.go_ms(ControllerKind::SnnCpu(Default::default())),
+            set: |c, v| c.ctl.$arm.snn.go_ms = Some(v),
+        }
+    };
+    ($name:literal, $arm:ident, chip_go_ms) => {
+        Knob {
+            name: $name,
+            lo: GO_MS.0,
+            hi: GO_MS.1,
+            get: |c| c.ctl.$arm.snn.go_ms(ControllerKind::SnnChip),
+            set: |c, v| c.ctl.$arm.snn.chip_go_ms = Some(v),
+        }
+    };
+}
+
 /// The [`NETLIST`] knobs of one joint network (`chip` or `reacher_chip`);
 /// `brake_hi` bounds the dPPC → motor weight (Reacher's torque-driven
 /// joints brake harder).
@@ -182,6 +209,8 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("jaco.snn.cpu.w_brake", 0.1, 4.0, jaco.snn.cpu.w_brake),
             knob!("jaco.snn.cpu.w_fine", 0.2, 2.0, jaco.snn.cpu.w_fine),
             chip_step_knob!("jaco.snn.chip_angle_step_rad", 0.0008, 0.003, jaco),
+            go_knob!("jaco.snn.go_ms", jaco, go_ms),
+            go_knob!("jaco.snn.chip_go_ms", jaco, chip_go_ms),
         ]
         .into_iter()
         .chain(netlist_knobs!(chip, 4.0))
@@ -200,14 +229,8 @@ fn knobs(arm: Arm) -> Vec<Knob> {
             knob!("reacher.snn.encoding.velocity_gain", 0.005, 5.0, reacher.snn.encoding.velocity_gain),
             knob!("reacher.snn.encoding.error_deadband_rad", 0.0005, 0.01, reacher.snn.encoding.error_deadband_rad),
             chip_step_knob!("reacher.snn.chip_angle_step_rad", 0.002, 0.02, reacher),
-            // Fully on before the suite's holds begin.
-            Knob {
-                name: "reacher.snn.chip_go_ms",
-                lo: 500.0,
-                hi: 2900.0,
-                get: |c| c.ctl.reacher.snn.go_ms(ControllerKind::SnnChip),
-                set: |c, v| c.ctl.reacher.snn.chip_go_ms = Some(v),
-            },
+            go_knob!("reacher.snn.go_ms", reacher, go_ms),
+            go_knob!("reacher.snn.chip_go_ms", reacher, chip_go_ms),
         ]
         .into_iter()
         .chain(netlist_knobs!(reacher_chip, 6.0))
