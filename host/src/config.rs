@@ -176,7 +176,7 @@ mod tests {
                 SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\nefference_copy = true\n"),
                 "jaco.snn.efference_copy = true: Jaco's spikes move commanded angles",
             ),
-            (SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\ngo_ms = -1\n"), "jaco.snn.go_ms = -1 is outside 0..=10000"),
+            (set("go_ms", "-1"), "jaco.snn.go_ms = -1 is outside 0..=10000"),
             (
                 SHIPPED.replace("\ntwitch_ms = 200.0\n", "\ntwitch_ms = 5000\n"),
                 "reacher.snn.twitch_ms = 5000 is outside 0..=1000",
