@@ -135,46 +135,40 @@ pub struct SnnSettings {
 impl SnnSettings {
     /// The joint-angle change per motor spike of `controller`'s network.
     pub fn angle_step(&self, controller: ControllerKind) -> f64 {
-        match controller {
-            ControllerKind::SnnChip => self.chip_angle_step_rad.unwrap_or(self.angle_step_rad),
-            _ => self.angle_step_rad,
-        }
+        per_network(controller, self.angle_step_rad, self.chip_angle_step_rad)
     }
 
     /// How long a Reacher spike of `controller`'s network twitches, ms (0:
     /// the paper's one-step impulse).
     pub fn twitch_ms(&self, controller: ControllerKind) -> f64 {
-        let cpu = self.twitch_ms.unwrap_or(0.0);
-        match controller {
-            ControllerKind::SnnChip => self.chip_twitch_ms.unwrap_or(cpu),
-            _ => cpu,
-        }
+        per_network(controller, self.twitch_ms.unwrap_or(0.0), self.chip_twitch_ms)
     }
 
     /// Whether `controller`'s network sees the joints through an efference
     /// copy ([`SnnSettings::efference_copy`]).
     pub fn efference_copy(&self, controller: ControllerKind) -> bool {
-        let cpu = self.efference_copy.unwrap_or(false);
-        match controller {
-            ControllerKind::SnnChip => self.chip_efference_copy.unwrap_or(cpu),
-            _ => cpu,
-        }
+        per_network(controller, self.efference_copy.unwrap_or(false), self.chip_efference_copy)
     }
 
     /// The rise time of `controller`'s GO signal, ms
     /// ([`SnnSettings::go_ms`]; 0: none).
     pub fn go_ms(&self, controller: ControllerKind) -> f64 {
-        let cpu = self.go_ms.unwrap_or(0.0);
-        match controller {
-            ControllerKind::SnnChip => self.chip_go_ms.unwrap_or(cpu),
-            _ => cpu,
-        }
+        per_network(controller, self.go_ms.unwrap_or(0.0), self.chip_go_ms)
     }
 
     /// These settings for an image compiled at `scale`.
     pub fn with_scale(mut self, scale: f64) -> Self {
         self.encoding.scale = scale;
         self
+    }
+}
+
+/// A setting of `controller`'s network: the chip network's where it has
+/// its own, the CPU network's otherwise.
+fn per_network<T: Copy>(controller: ControllerKind, cpu: T, chip: Option<T>) -> T {
+    match controller {
+        ControllerKind::SnnChip => chip.unwrap_or(cpu),
+        _ => cpu,
     }
 }
 
