@@ -17,7 +17,7 @@ use chip::Image;
 /// joint then moves at a speed proportional to its error times this gain,
 /// so all joints start gently, accelerate together and arrive together,
 /// and the speed profile is close to a bell (under a gain that grows as
-/// t², the error falls as exp(−t³/3T²)).
+/// t², the error falls as exp(−ct³)).
 pub fn go_gain(since_s: f64, rise_ms: f64) -> f64 {
     if rise_ms <= 0.0 {
         return 1.0;

@@ -499,18 +499,18 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          `chip_go_ms` in host/controllers.toml). The joints then start gently, \
          speed up together in proportion to their errors and arrive together, \
          and the speed profile comes close to a bell (under a gain that grows as \
-         t², the error falls as exp(−t³/3T²), and that movement's speed scores \
+         t², the error falls as exp(−ct³), and that movement's speed scores \
          0.94). It makes the movements slower (the CPU network's median step \
          settled in 1.0 s without it); where a joint's motor units reach their \
          top rate the speed still has a plateau. VITE's own t² / (t² + T²), \
          which keeps rising through the hold, left the chip network firing \
-         late corrections there. On the chip the fine motor units now fire at \
-         most every 4 steps instead of every 50 (at one step every 50 ms they \
+         late corrections there. On the chip the fine motor units' refractory \
+         period is now 3 ms instead of 50 ms (at one step every 50 ms they \
          crept the last tenth of a radian at constant speed). Jaco's networks \
          have no GO signal yet: with one, their largest movements, capped by \
          the motor units' rate, no longer arrived before their holds. \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
-         step (a 0.1 rad step's band is 2 mrad, the chip network's angle step 6.5 mrad), so a \
+         step (a 0.1 rad step's band is 2 mrad, the chip network's angle step {chip_step:.1} mrad), so a \
          spiking controller that ends within one step may never enter it. \
          Both of Reacher's networks drive the arm with twitches (ours): each \
          spike moves its joint one angle step along a 200 ms minimum-jerk path \
@@ -533,6 +533,7 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
         r = suite::Size::DEFAULT.reaches,
         go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnCpu(Default::default())) / 1e3,
         chip_go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnChip) / 1e3,
+        chip_step = crate::config::shipped().reacher.snn.angle_step(crate::run::ControllerKind::SnnChip) * 1e3,
     );
     arm_tables(w, arms, figs);
 }
@@ -845,7 +846,7 @@ error deadband of about half a step); from a hand start (chip angle step \
 5 mrad, ePPC gain 1.79, deadband 2.5 mrad, facilitation weight 0.0021, \
 fine weight 0.4) `--samples 600 --seed 1` without the fine units and \
 `--samples 1000 --seed 1` with them, of which only the chip's values were \
-kept (its angle step, now 6.5 mrad, its encoding and its network). On the \
+kept (its angle step, then 6.5 mrad, its encoding and its network). On the \
 tuning split it then passed 7 of the 8 criteria, against 5 with the \
 impulses. Last, by hand on the tuning split, the chip's facilitation leaf \
 got a 50 ms decay instead of the search's 25 ms, with its input weight at \
@@ -856,13 +857,16 @@ from 1.6 to 1.65 mrad (a top joint speed of about 0.55 rad/s), on larger \
 draws of the tuning split: with 8 steps per joint, the largest steps were \
 still arriving when their hold began and failed 1 of 68 holds at 1.6 mrad, \
 none at 1.65; with 40 reaches it stayed smoother than the OSC on 36. \
-Last, Reacher's CPU network got its GO signal (section 7): its half-rise \
-time was chosen by hand on a larger draw of the tuning split (8 steps per \
-joint, 40 reaches), where 1.0 s left the median R² at 0.77, 1.3 s failed \
-one hold of 56, and 1.1, 1.2 and 1.4 s passed every criterion, 1.2 s with \
-the most room on the holds (worst 0.6 mm); the network's other values are as before. Section 4's targets came \
-every 2 s until then; with the GO signal a reach takes up to about 3 s, \
-the suite's movement window, so they now come every 3 s.";
+Last, both of Reacher's networks got their GO signal (section 7). The CPU \
+network's rise time was chosen by hand on a larger draw of the tuning split \
+(8 steps per joint, 40 reaches): 1.2 and 1.5 s left the median R² at 0.79 \
+and 0.78, while 1.8 to 2.7 s passed every criterion; 2.4 s was kept. The \
+chip network's fine units went from a 50 ms to a 3 ms refractory period, by \
+hand, and then `--samples 300 --seed 1 --steps-per-joint 8 --reaches 40`, \
+with the median R² now in the loss, set its GO signal, angle step, \
+encoding and network; only the chip's values were kept. Section 4's \
+targets came every 2 s until then; with the GO signal a reach takes up to \
+about 3 s, the suite's movement window, so they now come every 3 s.";
 
 #[cfg(test)]
 mod tests {
