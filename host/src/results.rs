@@ -469,14 +469,15 @@ pub fn page(r: &Results, figs: &str) -> String {
     );
     let (steps, planned): (Vec<HeldOut>, Vec<HeldOut>) =
         r.held_out.iter().cloned().partition(|h| h.reference == crate::reference::Reference::Step);
-    held_out_section(w, &steps, figs);
+    held_out_section(w, &steps, &r.parameters.reacher.snn, figs);
     planned_section(w, &planned, figs);
     let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);
     s
 }
 
-/// Experiment 7's page section: per arm, the key metrics' median and worst.
-fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
+/// Experiment 7's page section: per arm, the key metrics' median and
+/// worst; `reacher` is the Reacher settings the runs used.
+fn held_out_section(w: &mut String, arms: &[HeldOut], reacher: &crate::run::SnnSettings, figs: &str) {
     let _ = writeln!(
         w,
         "## 7. Held-out movements (ours, not the paper's)\n\n\
@@ -531,9 +532,9 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], figs: &str) {
          (compiler/netlists/reacher_joint.toml says why).\n",
         k = suite::Size::DEFAULT.steps_per_joint,
         r = suite::Size::DEFAULT.reaches,
-        go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnCpu(Default::default())) / 1e3,
-        chip_go_s = crate::config::shipped().reacher.snn.go_ms(crate::run::ControllerKind::SnnChip) / 1e3,
-        chip_step = crate::config::shipped().reacher.snn.angle_step(crate::run::ControllerKind::SnnChip) * 1e3,
+        go_s = reacher.go_ms(crate::run::ControllerKind::SnnCpu(Default::default())) / 1e3,
+        chip_go_s = reacher.go_ms(crate::run::ControllerKind::SnnChip) / 1e3,
+        chip_step = reacher.angle_step(crate::run::ControllerKind::SnnChip) * 1e3,
     );
     arm_tables(w, arms, figs);
 }
