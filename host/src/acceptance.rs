@@ -124,7 +124,7 @@ pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(Stri
                     smoother as f64 >= 0.8 * reaches.len() as f64,
                 );
             }
-            let r2 = spread(&all.iter().map(|r| Some(r.min_jerk_r2)).collect::<Vec<_>>(), true).median;
+            let r2 = crate::suite::median_min_jerk_r2(all.iter().copied());
             check("median min-jerk R²", format!("{r2:.2}"), "≥ 0.8".into(), r2 >= 0.8);
             (c.to_string(), out)
         })

@@ -429,6 +429,12 @@ pub struct Spread {
     pub n: usize,
 }
 
+/// The median min-jerk R² of `rows` (the acceptance criterion's measure;
+/// movements whose shape does not apply are left out).
+pub fn median_min_jerk_r2<'a>(rows: impl IntoIterator<Item = &'a Row>) -> f64 {
+    spread(&rows.into_iter().map(|r| Some(r.min_jerk_r2)).collect::<Vec<_>>(), true).median
+}
+
 /// Spread of `values`; `higher_is_better` flips which end is bad. `None`
 /// entries (never settled) count as infinitely bad; NaN entries (the
 /// metric does not apply, e.g. the shape of a movement that does not move

@@ -271,11 +271,7 @@ fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> 
     // times of the whole split).
     let bell: f64 = kinds[..2]
         .iter()
-        .map(|k| {
-            let r2: Vec<Option<f64>> =
-                rows.iter().filter(|r| r.controller == k.name()).map(|r| Some(r.min_jerk_r2)).collect();
-            (0.85 - suite::spread(&r2, true).median).max(0.0)
-        })
+        .map(|k| (0.85 - suite::median_min_jerk_r2(rows.iter().filter(|r| r.controller == k.name()))).max(0.0))
         .sum();
     Ok(100.0 * bell
         + rows
