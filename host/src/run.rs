@@ -244,14 +244,22 @@ impl Trajectory {
 /// Joint targets that take effect at given times (the first at t = 0).
 pub type Schedule<const N: usize = 6> = Vec<(f64, [f64; N])>;
 
-/// The schedule's entry in force at time `t`: since when, and the target.
-fn entry_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> (f64, [f64; N]) {
-    *schedule.iter().rev().find(|(from, _)| *from <= t + 1e-12).or(schedule.first()).expect("a schedule has a target")
+/// The index of the schedule's entry in force at time `t`.
+fn entry_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> usize {
+    schedule.iter().rposition(|(from, _)| *from <= t + 1e-12).unwrap_or(0)
 }
 
 /// The target in force at time `t`.
 fn target_at<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> [f64; N] {
-    entry_at(schedule, t).1
+    schedule[entry_at(schedule, t)].1
+}
+
+/// Since when the target in force at time `t` has been in force: entries
+/// that repeat the target before them do not start a new movement.
+fn target_since<const N: usize>(schedule: &[(f64, [f64; N])], t: f64) -> f64 {
+    let now = entry_at(schedule, t);
+    let first = schedule[..now].iter().rposition(|(_, q)| *q != schedule[now].1).map_or(0, |k| k + 1);
+    schedule[first].0
 }
 
 /// How motor spikes move an arm (paper §II-C).
@@ -501,6 +509,9 @@ pub fn run_schedule<const N: usize>(
     snn: Option<&SnnController>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory, HostError> {
+    if schedule.is_empty() {
+        return Err(HostError::Target("a run needs at least one target".into()));
+    }
     let arm = &setup.arm;
     let steps = (duration_s / arm.timestep).round() as usize;
     let target = target_at(schedule, 0.0);
@@ -643,7 +654,7 @@ pub fn run_schedule<const N: usize>(
         let seen = s.q + in_flight.front().copied().unwrap_or_else(SVector::zeros);
         // The GO signal scales every joint's error alike: the network is
         // given a goal that far from where it sees the joint.
-        let go = crate::encode::go_gain(s.t - entry_at(schedule, s.t).0, go_ms);
+        let go = crate::encode::go_gain(s.t - target_since(schedule, s.t), go_ms);
         let goal = if go < 1.0 { seen + (goal - seen) * go } else { goal };
         let counts = motor(step, &seen, &goal, &vel, &mut rec)?;
         let u = match twitch {
@@ -950,6 +961,25 @@ mod tests {
             with_gap <= 0.25 * without_gap,
             "joints 90 % of the way {with_gap} s apart, without GO {without_gap} s"
         );
+    }
+
+    #[test]
+    fn a_target_repeated_in_the_schedule_does_not_restart_the_go_signal() {
+        let (a, b) = ([0.6, -0.3], [0.2, 0.1]);
+        let schedule = [(0.0, a), (1.0, a), (2.0, b), (2.5, b), (3.0, a)];
+        let since: Vec<f64> = [0.5, 1.5, 2.2, 2.7, 3.1].iter().map(|&t| target_since(&schedule, t)).collect();
+        assert_eq!(since, [0.0, 0.0, 2.0, 2.0, 3.0]);
+        // And a run through the repeat is the run without it.
+        let tuning = crate::config::shipped().reacher;
+        let mut setup = reacher_setup(reacher_actuation(&tuning.snn).unwrap());
+        setup.tuning.snn = tuning.snn;
+        let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+        let run = |schedule: &[(f64, [f64; 2])]| {
+            run_schedule(&setup, controller, [0.0; 2], schedule, 2.0, None, None, &mut |_| {}).unwrap().q
+        };
+        assert_eq!(run(&[(0.0, a), (1.0, a)]), run(&[(0.0, a)]));
+        let empty = run_schedule(&setup, controller, [0.0; 2], &[], 1.0, None, None, &mut |_| {});
+        assert!(matches!(empty, Err(HostError::Target(_))));
     }
 
     /// Under the shipped settings, Reacher's CPU network on a short step
