@@ -65,15 +65,6 @@ def per_env_step(twitch, plant_steps):
     return held, left
 
 
-def go_gain(t, rise_s):
-    """The GO signal t seconds into a movement, as the host computes it:
-    min(1, 2t² / (t² + T²)), fully on from its rise time T on."""
-    if rise_s <= 0:
-        return 1.0
-    u = t / rise_s
-    return min(1.0, 2 * u * u / (1 + u * u))
-
-
 def bias(value, scale, max_bias):
     """A bias in voltage units as (mantissa, exponent), as the host encodes it."""
     b = min(max(value, 0.0), max_bias) * scale
@@ -95,7 +86,7 @@ def main():
     scale = image.report()["scale"]
     snn = chipemu.controllers()["reacher"]["snn"]
     enc = snn["encoding"]
-    go_rise_s = snn.get("chip_go_ms", snn.get("go_ms", 0.0)) / 1000
+    go_rise_ms = snn.get("chip_go_ms", snn.get("go_ms", 0.0))
     twitch = chipemu.reacher_twitch()  # the chip network's angle step and twitch
     env = gym.make("Reacher-v5")
     gear = env.unwrapped.model.actuator_gear[:, 0]
@@ -121,7 +112,7 @@ def main():
             dist = []
             for k in range(a.seconds * 50):
                 q, qd = data.qpos[:2] + angle_due[0], data.qvel[:2]
-                go = go_gain(k * env.unwrapped.dt, go_rise_s)
+                go = chipemu.go_gain(k * env.unwrapped.dt, go_rise_ms)
                 mant, exp = {}, {}
                 for j, name in enumerate(JOINTS):
                     e = go * (q[j] - goal[j])

@@ -259,6 +259,22 @@ pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Boun
     to_py(py, &load_controllers(path)?)
 }
 
+/// The controllers' GO signal `since_s` seconds after a new target, for a
+/// rise time of `rise_ms` (`go_ms` or `chip_go_ms` in the controllers):
+/// min(1, 2t² / (t² + T²)), the gain on every joint's error as `host run`
+/// applies it; 1 when `rise_ms` is 0 (no GO signal).
+#[pyfunction]
+pub fn go_gain(since_s: f64, rise_ms: f64) -> PyResult<f64> {
+    if !since_s.is_finite() {
+        return Err(PyValueError::new_err(format!("since_s must be finite, not {since_s}")));
+    }
+    let max = host::config::MAX_GO_MS;
+    if !(0.0..=max).contains(&rise_ms) {
+        return Err(PyValueError::new_err(format!("rise_ms must be in 0..={max} ms, not {rise_ms}")));
+    }
+    Ok(host::encode::go_gain(since_s, rise_ms))
+}
+
 /// What one E/F spike of Reacher's network does to its joint, as `host run
 /// --arm reacher` drives the arm (the chip network's shipped angle step and
 /// twitch, or `angle_step_rad` and `twitch_ms`; `twitch_ms = 0` is the

@@ -1,6 +1,7 @@
 """The link from Python against a real `chipemu serve`, and the closed loop."""
 
 import json
+import math
 import subprocess
 
 import numpy as np
@@ -77,6 +78,19 @@ def test_run_checks_its_arguments():
     # The baseline is commanded the plan: half way at half its 1.3 s.
     k = int(np.argmin(np.abs(planned["t"] - 0.66)))
     assert abs(planned["command"][k, 0] - 0.3) < 1e-9
+
+
+def test_go_gain_is_the_hosts():
+    rise_ms = chipemu.controllers()["reacher"]["snn"]["go_ms"]
+    assert chipemu.go_gain(0.0, rise_ms) == 0.0
+    t = rise_ms / 1000 / math.sqrt(3)  # 2u^2 / (1 + u^2) = 1/2
+    assert abs(chipemu.go_gain(t, rise_ms) - 0.5) < 1e-12
+    assert chipemu.go_gain(rise_ms / 1000, rise_ms) == 1.0
+    assert chipemu.go_gain(0.3, 0.0) == 1.0, "no GO signal"
+    with pytest.raises(ValueError, match="rise_ms"):
+        chipemu.go_gain(0.3, -1.0)
+    with pytest.raises(ValueError, match="since_s"):
+        chipemu.go_gain(float("nan"), 100.0)
 
 
 def test_reacher_twitch_moves_one_angle_step():
