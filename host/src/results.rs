@@ -501,15 +501,21 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], reacher: &crate::run::SnnS
          speed up together in proportion to their errors and arrive together, \
          and the speed profile comes close to a bell (under a gain that grows as \
          t², the error falls as exp(−ct³), and that movement's speed scores \
-         0.94). It makes the movements slower (the CPU network's median step \
-         settled in 1.0 s without it); where a joint's motor units reach their \
+         0.94). It makes the movements slower (when it was chosen, the CPU \
+         network's median held-out step settled in 2.0 s with it and in 1.0 s \
+         without); where a joint's motor units reach their \
          top rate the speed still has a plateau. VITE's own t² / (t² + T²), \
          which keeps rising through the hold, left the chip network firing \
          late corrections there. On the chip the fine motor units' refractory \
          period is now 3 ms instead of 50 ms (at one step every 50 ms they \
          crept the last tenth of a radian at constant speed). Jaco's networks \
-         have no GO signal yet: with one, their largest movements, capped by \
-         the motor units' rate, no longer arrived before their holds. \
+         have no GO signal: on a draw of Jaco's tuning split (3 steps per \
+         joint, 15 reaches), a rise time long enough for a bell (2.4 s: median \
+         R² 0.75 on the CPU network, 0.45 on the chip, whose motor units top \
+         out at 0.55 rad/s) left half the movements still arriving when their \
+         holds began, and slowed the CPU network's Table I step to a 1048 ms \
+         rise against the paper's 724 ms; 0.8 s reached a median R² of only \
+         0.35 (−0.12 without a GO signal) and already failed 2 of the 33 holds. \
          On Reacher the 2 % settling of the shorter steps is finer than one angle \
          step (a 0.1 rad step's band is 2 mrad, the chip network's angle step {chip_step:.1} mrad), so a \
          spiking controller that ends within one step may never enter it. \
