@@ -106,23 +106,34 @@ fn unit_scale() -> f64 {
 }
 
 impl Encoding {
-    fn entry(&self, cx: CxAddr, bias: f64) -> BiasEntry {
+    /// One PPC's bias, as the chip's (mantissa, exponent).
+    fn bias(&self, bias: f64) -> (i32, u32) {
         let b = bias.clamp(0.0, self.max_bias) * self.scale;
         let (mant, exp) =
             compiler::discretize::bias_mant_exp(b).unwrap_or((chip::spec::BIAS_MANT_MAX, chip::spec::BIAS_EXP_MAX));
-        BiasEntry { cx: cx.to_word(), mant: mant as i32, exp: exp as u32 }
+        (mant as i32, exp as u32)
     }
 
-    /// The four bias writes of one joint: ePPC± from the error, dPPC± from
-    /// the velocity; the pair of each is mutually exclusive (paper §II-B).
-    pub fn joint(&self, p: &JointPorts, theta: f64, target: f64, velocity: f64) -> [BiasEntry; 4] {
-        let e = beyond_deadband(theta - target, self.error_deadband_rad);
+    /// The four biases of one joint whose angle is `error` from its goal,
+    /// in port order ePPC+, ePPC−, dPPC+, dPPC−: the ePPCs from the error,
+    /// the dPPCs from the velocity; the pair of each is mutually exclusive
+    /// (paper §II-B).
+    pub fn joint_biases(&self, error: f64, velocity: f64) -> [(i32, u32); 4] {
+        let e = beyond_deadband(error, self.error_deadband_rad);
         [
-            self.entry(p.eppc_pos, self.error_gain * e),
-            self.entry(p.eppc_neg, -self.error_gain * e),
-            self.entry(p.dppc_pos, self.velocity_gain * velocity),
-            self.entry(p.dppc_neg, -self.velocity_gain * velocity),
+            self.bias(self.error_gain * e),
+            self.bias(-self.error_gain * e),
+            self.bias(self.velocity_gain * velocity),
+            self.bias(-self.velocity_gain * velocity),
         ]
+    }
+
+    /// The four bias writes of one joint ([`Encoding::joint_biases`] to
+    /// its ports).
+    pub fn joint(&self, p: &JointPorts, theta: f64, target: f64, velocity: f64) -> [BiasEntry; 4] {
+        let ports = [p.eppc_pos, p.eppc_neg, p.dppc_pos, p.dppc_neg];
+        let biases = self.joint_biases(theta - target, velocity);
+        std::array::from_fn(|k| BiasEntry { cx: ports[k].to_word(), mant: biases[k].0, exp: biases[k].1 })
     }
 }
 

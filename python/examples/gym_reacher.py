@@ -5,8 +5,8 @@ emulated chip, through `chipemu serve` and the Python link client.
     python python/examples/gym_reacher.py --board reacher [--episodes 3]
 
 Every environment step (20 ms) the loop turns the joint errors and
-velocities into PPC biases (the host's encoding, gains and error deadband
-from the shipped controllers), sends one bias frame that runs 20 chip steps
+velocities into PPC biases (`chipemu.joint_biases`: the host's encoding,
+with the shipped gains and error deadband), sends one bias frame that runs 20 chip steps
 of 1 ms, and turns the returned motor spikes into torques as `host run --arm
 reacher` does: each spike is a twitch, a calibrated torque profile that
 moves its joint one angle step and stops it there. The error the network
@@ -36,6 +36,8 @@ JOINTS = ("shoulder", "elbow")
 # spike moves the joint one angle step up (extensor) or down (flexor).
 EXTENSOR = ("e", "e_fine")
 FLEXOR = ("f", "f_fine")
+# Each joint's bias ports, in the order chipemu.joint_biases encodes them.
+PPC_PORTS = ("eppc_pos", "eppc_neg", "dppc_pos", "dppc_neg")
 LINKS = (0.1, 0.11)  # Reacher's link lengths, m
 
 
@@ -65,15 +67,6 @@ def per_env_step(twitch, plant_steps):
     return held, left
 
 
-def bias(value, scale, max_bias):
-    """A bias in voltage units as (mantissa, exponent), as the host encodes it."""
-    b = min(max(value, 0.0), max_bias) * scale
-    exp = 0
-    while abs(b) / 2**exp > 4095 and exp < 7:
-        exp += 1
-    return int(round(b / 2**exp)), exp
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--board", default="reacher")
@@ -85,7 +78,6 @@ def main():
     image = chipemu.shipped("reacher")
     scale = image.report()["scale"]
     snn = chipemu.controllers()["reacher"]["snn"]
-    enc = snn["encoding"]
     go_rise_ms = snn.get("chip_go_ms", snn.get("go_ms", 0.0))
     twitch = chipemu.reacher_twitch()  # the chip network's angle step and twitch
     env = gym.make("Reacher-v5")
@@ -115,13 +107,9 @@ def main():
                 go = chipemu.go_gain(k * env.unwrapped.dt, go_rise_ms)
                 mant, exp = {}, {}
                 for j, name in enumerate(JOINTS):
-                    e = go * (q[j] - goal[j])
-                    e = math.copysign(max(abs(e) - enc["error_deadband_rad"], 0.0), e)
-                    for port, value in ((f"{name}.eppc_pos", enc["error_gain"] * e),
-                                        (f"{name}.eppc_neg", -enc["error_gain"] * e),
-                                        (f"{name}.dppc_pos", enc["velocity_gain"] * qd[j]),
-                                        (f"{name}.dppc_neg", -enc["velocity_gain"] * qd[j])):
-                        mant[port], exp[port] = bias(value, scale, enc["max_bias"])
+                    biases = chipemu.joint_biases(go * (q[j] - goal[j]), qd[j], scale)
+                    for port, (m, x) in zip(PPC_PORTS, biases):
+                        mant[f"{name}.{port}"], exp[f"{name}.{port}"] = m, x
                 t = time.perf_counter()
                 counts = link.exchange([mant[n] for n in ports], exp=[exp[n] for n in ports], steps=STEPS_PER_FRAME)
                 frames.append(time.perf_counter() - t)

@@ -259,6 +259,38 @@ pub fn controllers<'py>(py: Python<'py>, path: Option<PathBuf>) -> PyResult<Boun
     to_py(py, &load_controllers(path)?)
 }
 
+/// The four PPC biases of one joint of `arm`'s chip network as `host run`
+/// encodes them (the controllers' `snn.encoding`, or that of the file at
+/// `path`), for a joint `error_rad` from its goal (the GO signal already
+/// applied) moving at `velocity` rad/s, in an image of `scale` integer
+/// units per voltage unit (`Image.report()["scale"]`). Returns the
+/// (mantissa, exponent) of ePPC+, ePPC−, dPPC+ and dPPC−, in that order.
+#[pyfunction]
+#[pyo3(signature = (error_rad, velocity, scale, arm = "reacher", path = None))]
+pub fn joint_biases(
+    error_rad: f64,
+    velocity: f64,
+    scale: f64,
+    arm: &str,
+    path: Option<PathBuf>,
+) -> PyResult<Vec<(i32, u32)>> {
+    for (name, v) in [("error_rad", error_rad), ("velocity", velocity)] {
+        if !v.is_finite() {
+            return Err(PyValueError::new_err(format!("{name} must be finite, not {v}")));
+        }
+    }
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(PyValueError::new_err(format!("scale must be finite and positive, not {scale}")));
+    }
+    let ctl = load_controllers(path)?;
+    let tuning = match arm_named(arm)? {
+        Arm::Jaco => ctl.jaco,
+        Arm::Reacher => ctl.reacher,
+    };
+    let encoding = host::encode::Encoding { scale, ..tuning.snn.encoding };
+    Ok(encoding.joint_biases(error_rad, velocity).to_vec())
+}
+
 /// The controllers' GO signal `since_s` seconds after a new target, for a
 /// rise time of `rise_ms` (`go_ms` or `chip_go_ms` in the controllers):
 /// min(1, 2t² / (t² + T²)), the gain on every joint's error as `host run`

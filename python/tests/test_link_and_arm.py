@@ -93,6 +93,28 @@ def test_go_gain_is_the_hosts():
         chipemu.go_gain(float("nan"), 100.0)
 
 
+def test_joint_biases_encode_as_the_host_does():
+    enc = chipemu.controllers()["reacher"]["snn"]["encoding"]
+    scale = chipemu.shipped("reacher").report()["scale"]
+    assert chipemu.joint_biases(0.0, 0.0, scale) == [(0, 0)] * 4
+    within = 0.9 * enc["error_deadband_rad"]
+    assert chipemu.joint_biases(within, 0.0, scale) == [(0, 0)] * 4, "no ePPC inside the deadband"
+    e, v = 0.05, -0.2
+    (pos_m, pos_x), neg, (dpos_m, dpos_x), (dneg_m, dneg_x) = chipemu.joint_biases(e, v, scale)
+    assert neg == (0, 0) and (dpos_m, dpos_x) == (0, 0), "each pair's other side is silent"
+    want = min(enc["error_gain"] * (e - enc["error_deadband_rad"]), enc["max_bias"]) * scale
+    assert abs(pos_m * 2**pos_x - want) <= 2**pos_x
+    want = min(enc["velocity_gain"] * -v, enc["max_bias"]) * scale
+    assert abs(dneg_m * 2**dneg_x - want) <= 2**dneg_x
+    assert chipemu.joint_biases(-e, -v, scale)[1] == (pos_m, pos_x), "and the mirror image"
+    with pytest.raises(ValueError, match="error_rad"):
+        chipemu.joint_biases(float("inf"), 0.0, scale)
+    with pytest.raises(ValueError, match="scale"):
+        chipemu.joint_biases(0.1, 0.0, 0.0)
+    with pytest.raises(ValueError, match="arm"):
+        chipemu.joint_biases(0.1, 0.0, scale, arm="pendulum")
+
+
 def test_reacher_twitch_moves_one_angle_step():
     shipped = chipemu.controllers()["reacher"]["snn"]
     t = chipemu.reacher_twitch()
