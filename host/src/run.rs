@@ -928,14 +928,14 @@ mod tests {
         assert!(impulse.remaining.len() > 20, "an impulse coasts: {} steps", impulse.remaining.len());
     }
 
-    /// Reacher's CPU network from rest at 0 toward `target` for `secs`
+    /// Reacher's CPU network from rest at 0 through `schedule` for `secs`
     /// under `snn`; the run and the plant's time step.
-    fn reacher_cpu(snn: SnnSettings, target: [f64; 2], secs: f64) -> (Trajectory, f64) {
+    fn reacher_cpu(snn: SnnSettings, schedule: &[(f64, [f64; 2])], secs: f64) -> Result<(Trajectory, f64), HostError> {
         let mut setup = reacher_setup(reacher_actuation(&snn).unwrap());
         setup.tuning.snn = snn;
         let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
-        let run = run_schedule(&setup, controller, [0.0; 2], &[(0.0, target)], secs, None, None, &mut |_| {}).unwrap();
-        (run, setup.arm.timestep)
+        let run = run_schedule(&setup, controller, [0.0; 2], schedule, secs, None, None, &mut |_| {})?;
+        Ok((run, setup.arm.timestep))
     }
 
     #[test]
@@ -944,7 +944,8 @@ mod tests {
         let tuning = crate::config::shipped().reacher;
         let target = [0.6, -0.3];
         let reach = |go_ms: f64| {
-            let (run, dt) = reacher_cpu(SnnSettings { go_ms: Some(go_ms), ..tuning.snn }, target, 3.0);
+            let (run, dt) =
+                reacher_cpu(SnnSettings { go_ms: Some(go_ms), ..tuning.snn }, &[(0.0, target)], 3.0).unwrap();
             let speed: Vec<f64> = run.ee.windows(2).map(|w| crate::metrics::distance(&w[0], &w[1]) / dt).collect();
             let span = crate::suite::moving_span(&speed).unwrap();
             let r2 = crate::suite::min_jerk_r2(&speed[span], dt);
@@ -970,16 +971,10 @@ mod tests {
         let since: Vec<f64> = [0.5, 1.5, 2.2, 2.7, 3.1].iter().map(|&t| target_since(&schedule, t)).collect();
         assert_eq!(since, [0.0, 0.0, 2.0, 2.0, 3.0]);
         // And a run through the repeat is the run without it.
-        let tuning = crate::config::shipped().reacher;
-        let mut setup = reacher_setup(reacher_actuation(&tuning.snn).unwrap());
-        setup.tuning.snn = tuning.snn;
-        let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
-        let run = |schedule: &[(f64, [f64; 2])]| {
-            run_schedule(&setup, controller, [0.0; 2], schedule, 2.0, None, None, &mut |_| {}).unwrap().q
-        };
+        let snn = crate::config::shipped().reacher.snn;
+        let run = |schedule: &[(f64, [f64; 2])]| reacher_cpu(snn, schedule, 2.0).unwrap().0.q;
         assert_eq!(run(&[(0.0, a), (1.0, a)]), run(&[(0.0, a)]));
-        let empty = run_schedule(&setup, controller, [0.0; 2], &[], 1.0, None, None, &mut |_| {});
-        assert!(matches!(empty, Err(HostError::Target(_))));
+        assert!(matches!(reacher_cpu(snn, &[], 1.0), Err(HostError::Target(_))));
     }
 
     /// Under the shipped settings, Reacher's CPU network on a short step
@@ -990,7 +985,8 @@ mod tests {
         let tuning = crate::config::shipped().reacher;
         let overshoot = |copy: bool| {
             let target = [0.06, 0.0];
-            let (run, _) = reacher_cpu(SnnSettings { efference_copy: Some(copy), ..tuning.snn }, target, 2.0);
+            let (run, _) =
+                reacher_cpu(SnnSettings { efference_copy: Some(copy), ..tuning.snn }, &[(0.0, target)], 2.0).unwrap();
             run.q.iter().map(|q| q[0] - target[0]).fold(f64::MIN, f64::max)
         };
         let step = tuning.snn.angle_step_rad;
