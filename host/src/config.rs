@@ -38,6 +38,14 @@ pub struct Controllers {
 }
 
 impl Controllers {
+    /// The parameters of `arm`.
+    pub fn arm(&self, arm: crate::experiment::Arm) -> ArmTuning {
+        match arm {
+            crate::experiment::Arm::Jaco => self.jaco,
+            crate::experiment::Arm::Reacher => self.reacher,
+        }
+    }
+
     /// Parses a controllers file and checks its numbers; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
         let c: Controllers = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;

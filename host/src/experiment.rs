@@ -48,6 +48,16 @@ pub enum Arm {
     Reacher,
 }
 
+impl Arm {
+    /// Its name, as in the controllers file and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arm::Jaco => "jaco",
+            Arm::Reacher => "reacher",
+        }
+    }
+}
+
 /// Both arms' controllers, compiled once.
 #[derive(Clone)]
 pub struct Bench {

@@ -95,8 +95,8 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     let mut held_out = Vec::new();
     let planned = bench.clone().with_reference(crate::reference::MIN_JERK);
     for (bench, tail) in [(bench, ""), (&planned, "_min_jerk")] {
-        for (arm, name) in [(suite::Arm::Jaco, "jaco"), (suite::Arm::Reacher, "reacher")] {
-            let dir = format!("suite_{name}{tail}");
+        for arm in [suite::Arm::Jaco, suite::Arm::Reacher] {
+            let dir = format!("suite_{}{tail}", arm.name());
             let s = suite::run(
                 bench,
                 arm,
@@ -108,7 +108,7 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
             )?;
             let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
             held_out.push(HeldOut {
-                arm: name.into(),
+                arm: arm.name().into(),
                 reference: s.reference,
                 dir,
                 movements,

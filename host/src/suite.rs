@@ -625,10 +625,7 @@ pub fn run(
     note: &mut dyn FnMut(&str),
 ) -> Result<SuiteResult, HostError> {
     let (rows, examples) = run_split(bench, arm, split, size, controllers, note)?;
-    let (name, settings) = match arm {
-        Arm::Jaco => ("jaco", bench.ctl.jaco.snn),
-        Arm::Reacher => ("reacher", bench.ctl.reacher.snn),
-    };
+    let settings = bench.ctl.arm(arm).snn;
     let names: Vec<String> = controllers.iter().map(|c| c.name()).collect();
     // Each row's controller is one of those run, so its step is found by name.
     let angle_step_rad = |c: &str| {
@@ -636,7 +633,7 @@ pub fn run(
         kind.map_or(settings.angle_step_rad, |k| settings.angle_step(k))
     };
     let result = SuiteResult {
-        arm: name.into(),
+        arm: arm.name().into(),
         split,
         seed: split.seed(),
         reference: bench.reference(),

@@ -259,10 +259,7 @@ fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> 
     let osc = ControllerKind::Pid;
     let kinds = [ControllerKind::SnnChip, suite::CONTROLLERS[2], osc];
     let (rows, _) = suite::run_split(b, arm, suite::Split::Tune, size, &kinds, &mut |_| {})?;
-    let snn = match arm {
-        Arm::Jaco => b.ctl.jaco.snn,
-        Arm::Reacher => b.ctl.reacher.snn,
-    };
+    let snn = b.ctl.arm(arm).snn;
     let angle_step =
         |name: &str| kinds.iter().find(|k| k.name() == name).map_or(snn.angle_step_rad, |&k| snn.angle_step(k));
     let reference = |movement: &str| rows.iter().find(|o| o.controller == osc.name() && o.movement == movement);

@@ -77,8 +77,7 @@ def main():
 
     image = chipemu.shipped("reacher")
     scale = image.report()["scale"]
-    snn = chipemu.controllers()["reacher"]["snn"]
-    go_rise_ms = snn.get("chip_go_ms", snn.get("go_ms", 0.0))
+    go_rise_ms = chipemu.go_rise_ms("snn-chip", "reacher")
     twitch = chipemu.reacher_twitch()  # the chip network's angle step and twitch
     env = gym.make("Reacher-v5")
     gear = env.unwrapped.model.actuator_gear[:, 0]

@@ -27,12 +27,11 @@ fn load_controllers(path: Option<PathBuf>) -> PyResult<host::config::Controllers
     }
 }
 
-fn arm_named(arm: &str) -> PyResult<Arm> {
-    match arm {
-        "jaco" => Ok(Arm::Jaco),
-        "reacher" => Ok(Arm::Reacher),
-        _ => Err(PyValueError::new_err(format!("arm '{arm}' is not 'jaco' or 'reacher'"))),
-    }
+fn arm_named(name: &str) -> PyResult<Arm> {
+    [Arm::Jaco, Arm::Reacher]
+        .into_iter()
+        .find(|a| a.name() == name)
+        .ok_or_else(|| PyValueError::new_err(format!("arm '{name}' is not 'jaco' or 'reacher'")))
 }
 
 /// The controller named as on `host run --controller`, with ablations.
@@ -283,10 +282,7 @@ pub fn joint_biases(
         return Err(PyValueError::new_err(format!("scale must be finite and positive, not {scale}")));
     }
     let ctl = load_controllers(path)?;
-    let tuning = match arm_named(arm)? {
-        Arm::Jaco => ctl.jaco,
-        Arm::Reacher => ctl.reacher,
-    };
+    let tuning = ctl.arm(arm_named(arm)?);
     let encoding = host::encode::Encoding { scale, ..tuning.snn.encoding };
     Ok(encoding.joint_biases(error_rad, velocity).to_vec())
 }
@@ -305,6 +301,18 @@ pub fn go_gain(since_s: f64, rise_ms: f64) -> PyResult<f64> {
         return Err(PyValueError::new_err(format!("rise_ms must be in 0..={max} ms, not {rise_ms}")));
     }
     Ok(host::encode::go_gain(since_s, rise_ms))
+}
+
+/// The rise time, ms, of the GO signal of `controller`'s network on `arm`
+/// as `host run` picks it: the chip network's `chip_go_ms` where the
+/// controllers (or the file at `path`) give one, `go_ms` otherwise; 0 for
+/// none.
+#[pyfunction]
+#[pyo3(signature = (controller = "snn-chip", arm = "reacher", path = None))]
+pub fn go_rise_ms(controller: &str, arm: &str, path: Option<PathBuf>) -> PyResult<f64> {
+    let kind = controller_named(controller, &[])?;
+    let arm = arm_named(arm)?;
+    Ok(load_controllers(path)?.arm(arm).snn.go_ms(kind))
 }
 
 /// What one E/F spike of Reacher's network does to its joint, as `host run

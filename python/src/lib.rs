@@ -31,6 +31,7 @@ fn _chipemu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(arm::controllers, m)?)?;
     m.add_function(wrap_pyfunction!(arm::reacher_twitch, m)?)?;
     m.add_function(wrap_pyfunction!(arm::go_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(arm::go_rise_ms, m)?)?;
     m.add_function(wrap_pyfunction!(arm::joint_biases, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

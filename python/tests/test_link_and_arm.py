@@ -93,6 +93,17 @@ def test_go_gain_is_the_hosts():
         chipemu.go_gain(float("nan"), 100.0)
 
 
+def test_go_rise_ms_is_each_networks():
+    snn = chipemu.controllers()["reacher"]["snn"]
+    assert chipemu.go_rise_ms("snn-chip") == snn["chip_go_ms"] != snn["go_ms"]
+    assert chipemu.go_rise_ms("snn-cpu") == snn["go_ms"]
+    assert chipemu.go_rise_ms("snn-cpu", arm="jaco") == chipemu.controllers()["jaco"]["snn"]["go_ms"]
+    with pytest.raises(ValueError, match="controller"):
+        chipemu.go_rise_ms("snn-gpu")
+    with pytest.raises(ValueError, match="arm"):
+        chipemu.go_rise_ms(arm="pendulum")
+
+
 def test_joint_biases_encode_as_the_host_does():
     enc = chipemu.controllers()["reacher"]["snn"]["encoding"]
     scale = chipemu.shipped("reacher").report()["scale"]
