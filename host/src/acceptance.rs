@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::suite::{spread, Row};
+use crate::suite::{step_settling, Row};
 
 /// One acceptance criterion, measured.
 #[derive(Debug, Clone, Serialize)]
@@ -46,7 +46,7 @@ pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(Stri
         }
     }
     let is_step = |r: &&Row| r.movement.starts_with("step");
-    let settling = |c: &str| spread(&of(rows, c).filter(is_step).map(|r| r.settling_2pct_s).collect::<Vec<_>>(), false);
+    let settling = |c: &str| step_settling(of(rows, c));
     let osc: Vec<&Row> = of(rows, "pid").filter(|r| !is_step(r)).collect();
     controllers
         .into_iter()

@@ -98,6 +98,19 @@ impl Bench {
         self
     }
 
+    /// The same bench with `arm`'s GO signal off on both networks.
+    pub fn without_go(mut self, arm: Arm) -> Self {
+        let settings = match arm {
+            Arm::Jaco => [&mut self.ctl.jaco.snn, &mut self.jaco.tuning.snn, &mut self.jaco_snn.settings],
+            Arm::Reacher => [&mut self.ctl.reacher.snn, &mut self.reacher.tuning.snn, &mut self.reacher_snn.settings],
+        };
+        for s in settings {
+            s.go_ms = Some(0.0);
+            s.chip_go_ms = Some(0.0);
+        }
+        self
+    }
+
     /// What the controllers follow towards each target.
     pub fn reference(&self) -> crate::reference::Reference {
         self.jaco.reference
@@ -319,4 +332,23 @@ fn distances_at_interval_ends<const N: usize>(
             distance(&rec.ee[end.min(rec.ee.len() - 1)], &[goal.x, goal.y, goal.z])
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn without_go_switches_one_arms_go_signal_off_everywhere_the_runs_read_it() {
+        let bench = Bench::new(crate::config::shipped()).unwrap();
+        let off = bench.clone().without_go(Arm::Reacher);
+        for kind in [ControllerKind::SnnCpu(Default::default()), ControllerKind::SnnChip] {
+            assert!(bench.reacher_snn.settings.go_ms(kind) > 0.0, "the shipped Reacher networks have one");
+            for s in [off.ctl.reacher.snn, off.reacher.tuning.snn, off.reacher_snn.settings] {
+                assert_eq!(s.go_ms(kind), 0.0);
+            }
+        }
+        assert_eq!(off.ctl.jaco, bench.ctl.jaco, "the other arm is untouched");
+        assert_eq!(off.reacher_snn.settings.angle_step_rad, bench.reacher_snn.settings.angle_step_rad);
+    }
 }

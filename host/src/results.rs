@@ -36,8 +36,22 @@ pub struct Results {
     /// Experiment 7: the movement suite's held-out split, per arm, toward
     /// step targets; then (section 8) toward a minimum-jerk reference.
     pub held_out: Vec<HeldOut>,
+    /// Experiment 7: what Reacher's GO signal costs and buys.
+    pub go_cost: Vec<GoCost>,
     /// The parameters the runs used.
     pub parameters: crate::config::Controllers,
+}
+
+/// One of Reacher's spiking networks on the held-out split, with its GO
+/// signal and without: (with, without) of each.
+#[derive(Debug, Clone, Serialize)]
+pub struct GoCost {
+    /// The controller.
+    pub controller: String,
+    /// The single-joint steps' median 2 % settling, s.
+    pub step_settling_s: (f64, f64),
+    /// The median min-jerk R² over every movement.
+    pub min_jerk_r2: (f64, f64),
 }
 
 /// One arm's held-out suite: per controller, each metric's spread.
@@ -93,6 +107,7 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     let (multi_d, multipoint) = ex::multipoint(bench)?;
     log("experiment 7: the movement suite's held-out split, toward steps and toward a minimum-jerk reference");
     let mut held_out = Vec::new();
+    let mut reacher_rows = Vec::new();
     let planned = bench.clone().with_reference(crate::reference::MIN_JERK);
     for (bench, tail) in [(bench, ""), (&planned, "_min_jerk")] {
         for arm in [suite::Arm::Jaco, suite::Arm::Reacher] {
@@ -107,6 +122,9 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
                 &mut |_| {},
             )?;
             let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
+            if arm == suite::Arm::Reacher && tail.is_empty() {
+                reacher_rows = s.rows.clone();
+            }
             held_out.push(HeldOut {
                 arm: arm.name().into(),
                 reference: s.reference,
@@ -117,6 +135,8 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
             });
         }
     }
+    log("experiment 7: Reacher's held-out split without its GO signal");
+    let go_cost = go_cost(bench, &reacher_rows)?;
     let r = bench.jaco_resources();
     let reduction = |k: usize| 100.0 * (1.0 - smoothness[k].peak_jerk / smoothness[0].peak_jerk);
     let mut results = Results {
@@ -135,10 +155,33 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
         },
         checks: Vec::new(),
         held_out,
+        go_cost,
         parameters: bench.ctl,
     };
     results.checks = checks(&results);
     Ok((results, Runs { table1: t1, smoothness: t2, ablation: t3, human, multipoint }))
+}
+
+/// Reacher's spiking networks on the held-out split with the GO signal
+/// (`with`, the split's rows as run) and without.
+fn go_cost(bench: &Bench, with: &[suite::Row]) -> Result<Vec<GoCost>, HostError> {
+    let kinds = [suite::CONTROLLERS[2], crate::run::ControllerKind::SnnChip];
+    let off = bench.clone().without_go(suite::Arm::Reacher);
+    let (without, _) =
+        suite::run_split(&off, suite::Arm::Reacher, suite::Split::HeldOut, suite::Size::DEFAULT, &kinds, &mut |_| {})?;
+    Ok(kinds
+        .iter()
+        .map(|k| {
+            let name = k.name();
+            let of = |rows: &[suite::Row]| rows.iter().filter(|r| r.controller == name).cloned().collect::<Vec<_>>();
+            let (a, b) = (of(with), of(&without));
+            GoCost {
+                step_settling_s: (suite::step_settling(&a).median, suite::step_settling(&b).median),
+                min_jerk_r2: (suite::median_min_jerk_r2(&a), suite::median_min_jerk_r2(&b)),
+                controller: name,
+            }
+        })
+        .collect())
 }
 
 /// Jaco's joints, and the coupling synapses between them (jaco.toml: 9
@@ -469,15 +512,22 @@ pub fn page(r: &Results, figs: &str) -> String {
     );
     let (steps, planned): (Vec<HeldOut>, Vec<HeldOut>) =
         r.held_out.iter().cloned().partition(|h| h.reference == crate::reference::Reference::Step);
-    held_out_section(w, &steps, &r.parameters.reacher.snn, figs);
+    held_out_section(w, &steps, &r.parameters.reacher.snn, &r.go_cost, figs);
     planned_section(w, &planned, figs);
     let _ = writeln!(w, "## How the parameters were found\n\n{}", TUNING_NOTES);
     s
 }
 
 /// Experiment 7's page section: per arm, the key metrics' median and
-/// worst; `reacher` is the Reacher settings the runs used.
-fn held_out_section(w: &mut String, arms: &[HeldOut], reacher: &crate::run::SnnSettings, figs: &str) {
+/// worst; `reacher` is the Reacher settings the runs used, `go_cost` its
+/// networks with their GO signal and without.
+fn held_out_section(
+    w: &mut String,
+    arms: &[HeldOut],
+    reacher: &crate::run::SnnSettings,
+    go_cost: &[GoCost],
+    figs: &str,
+) {
     let _ = writeln!(
         w,
         "## 7. Held-out movements (ours, not the paper's)\n\n\
@@ -501,9 +551,8 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], reacher: &crate::run::SnnS
          speed up together in proportion to their errors and arrive together, \
          and the speed profile comes close to a bell (under a gain that grows as \
          t², the error falls as exp(−ct³), and that movement's speed scores \
-         0.94). It makes the movements slower (when it was chosen, the CPU \
-         network's median held-out step settled in 2.0 s with it and in 1.0 s \
-         without); where a joint's motor units reach their \
+         0.94). It makes the movements slower (the first table below measures \
+         it against none on these movements); where a joint's motor units reach their \
          top rate the speed still has a plateau. VITE's own t² / (t² + T²), \
          which keeps rising through the hold, left the chip network firing \
          late corrections there. On the chip the fine motor units' refractory \
@@ -542,6 +591,20 @@ fn held_out_section(w: &mut String, arms: &[HeldOut], reacher: &crate::run::SnnS
         chip_go_s = reacher.go_ms(crate::run::ControllerKind::SnnChip) / 1e3,
         chip_step = reacher.angle_step(crate::run::ControllerKind::SnnChip) * 1e3,
     );
+    let _ = writeln!(
+        w,
+        "Reacher's networks on these movements with their GO signal and with it off \
+         (both measured in this run):\n\n\
+         | Reacher | steps' median 2 % settling, with / without | median min-jerk R², with / without |\n|---|---|---|"
+    );
+    for g in go_cost {
+        let _ = writeln!(
+            w,
+            "| {} | {:.2} s / {:.2} s | {:.2} / {:.2} |",
+            g.controller, g.step_settling_s.0, g.step_settling_s.1, g.min_jerk_r2.0, g.min_jerk_r2.1
+        );
+    }
+    let _ = writeln!(w);
     arm_tables(w, arms, figs);
 }
 

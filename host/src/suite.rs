@@ -435,6 +435,14 @@ pub fn median_min_jerk_r2<'a>(rows: impl IntoIterator<Item = &'a Row>) -> f64 {
     spread(&rows.into_iter().map(|r| Some(r.min_jerk_r2)).collect::<Vec<_>>(), true).median
 }
 
+/// The spread of the single-joint steps' 2 % settling times among `rows`
+/// (a step that never settled counts as worst).
+pub fn step_settling<'a>(rows: impl IntoIterator<Item = &'a Row>) -> Spread {
+    let times: Vec<Option<f64>> =
+        rows.into_iter().filter(|r| r.movement.starts_with("step")).map(|r| r.settling_2pct_s).collect();
+    spread(&times, false)
+}
+
 /// Spread of `values`; `higher_is_better` flips which end is bad. `None`
 /// entries (never settled) count as infinitely bad; NaN entries (the
 /// metric does not apply, e.g. the shape of a movement that does not move
