@@ -16,15 +16,25 @@ use host::run::{ControllerKind, Trajectory};
 use crate::errors;
 use crate::image::to_py;
 
+/// The last controllers file read: its path, modification time and
+/// length, and contents. `joint_biases(..., path=F)` runs once per joint and step, and
+/// parsing F each time cost about 130 µs a call.
+static LAST_READ: std::sync::Mutex<Option<(PathBuf, (std::time::SystemTime, u64), host::config::Controllers)>> =
+    std::sync::Mutex::new(None);
+
 fn load_controllers(path: Option<PathBuf>) -> PyResult<host::config::Controllers> {
-    match path {
-        None => Ok(host::config::shipped()),
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(&p).map_err(|e| PyValueError::new_err(format!("{}: {e}", p.display())))?;
-            host::config::Controllers::parse(&text, &p.display().to_string()).map_err(PyValueError::new_err)
-        }
+    let Some(p) = path else { return Ok(host::config::shipped()) };
+    let io = |e: std::io::Error| PyValueError::new_err(format!("{}: {e}", p.display()));
+    let meta = std::fs::metadata(&p).map_err(io)?;
+    let stamp = (meta.modified().map_err(io)?, meta.len());
+    let mut last = LAST_READ.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, _, ctl)) = last.as_ref().filter(|(q, t, _)| *q == p && *t == stamp) {
+        return Ok(*ctl);
     }
+    let text = std::fs::read_to_string(&p).map_err(io)?;
+    let ctl = host::config::Controllers::parse(&text, &p.display().to_string()).map_err(PyValueError::new_err)?;
+    *last = Some((p, stamp, ctl));
+    Ok(ctl)
 }
 
 fn arm_named(name: &str) -> PyResult<Arm> {

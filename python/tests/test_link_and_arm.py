@@ -2,7 +2,9 @@
 
 import json
 import math
+import os
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -91,6 +93,24 @@ def test_go_gain_is_the_hosts():
         chipemu.go_gain(0.3, -1.0)
     with pytest.raises(ValueError, match="since_s"):
         chipemu.go_gain(float("nan"), 100.0)
+
+
+def test_a_controllers_file_is_reread_when_it_changes(tmp_path):
+    shipped = Path(__file__).resolve().parents[2] / "host" / "controllers.toml"
+    f = tmp_path / "controllers.toml"
+    f.write_text(shipped.read_text())
+    scale = chipemu.shipped("reacher").report()["scale"]
+    before = chipemu.joint_biases(0.05, 0.0, scale, path=f)
+    assert chipemu.joint_biases(0.05, 0.0, scale, path=f) == before
+    text = f.read_text().replace("error_gain = 2.073319", "error_gain = 1.036660")
+    assert text != f.read_text()
+    f.write_text(text)
+    os.utime(f, ns=(0, 10**9))  # a new modification time even on a coarse clock
+    after = chipemu.joint_biases(0.05, 0.0, scale, path=f)
+    assert after[0][0] * 2 ** after[0][1] < before[0][0] * 2 ** before[0][1], "the halved gain is read"
+    f.write_text("[jaco")
+    with pytest.raises(ValueError, match="controllers.toml"):
+        chipemu.joint_biases(0.05, 0.0, scale, path=f)
 
 
 def test_go_rise_ms_is_each_networks():
