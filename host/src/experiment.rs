@@ -49,6 +49,9 @@ pub enum Arm {
 }
 
 impl Arm {
+    /// Both arms.
+    pub const ALL: [Arm; 2] = [Arm::Jaco, Arm::Reacher];
+
     /// Its name, as in the controllers file and on the command line.
     pub fn name(self) -> &'static str {
         match self {

@@ -110,7 +110,7 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
     let mut reacher_rows = Vec::new();
     let planned = bench.clone().with_reference(crate::reference::MIN_JERK);
     for (bench, tail) in [(bench, ""), (&planned, "_min_jerk")] {
-        for arm in [suite::Arm::Jaco, suite::Arm::Reacher] {
+        for arm in suite::Arm::ALL {
             let dir = format!("suite_{}{tail}", arm.name());
             let s = suite::run(
                 bench,

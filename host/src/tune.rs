@@ -546,7 +546,7 @@ mod tests {
     #[test]
     fn every_knob_reads_and_writes_its_own_parameter() {
         let shipped = shipped_candidate();
-        for arm in [Arm::Jaco, Arm::Reacher] {
+        for arm in Arm::ALL {
             for k in knobs(arm) {
                 let mut c = shipped;
                 (k.set)(&mut c, 0.123);

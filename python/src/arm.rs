@@ -16,29 +16,35 @@ use host::run::{ControllerKind, Trajectory};
 use crate::errors;
 use crate::image::to_py;
 
-/// The last controllers file read: its path, modification time and
-/// length, and contents. `joint_biases(..., path=F)` runs once per joint and step, and
-/// parsing F each time cost about 130 µs a call.
-static LAST_READ: std::sync::Mutex<Option<(PathBuf, (std::time::SystemTime, u64), host::config::Controllers)>> =
-    std::sync::Mutex::new(None);
+/// A controllers file as last read: its path, (modification time, length)
+/// and contents. `joint_biases(..., path=F)` runs once per joint and step,
+/// and parsing F each time cost about 130 µs a call.
+struct Read {
+    path: PathBuf,
+    stamp: (std::time::SystemTime, u64),
+    controllers: host::config::Controllers,
+}
+
+static LAST_READ: std::sync::Mutex<Option<Read>> = std::sync::Mutex::new(None);
 
 fn load_controllers(path: Option<PathBuf>) -> PyResult<host::config::Controllers> {
-    let Some(p) = path else { return Ok(host::config::shipped()) };
-    let io = |e: std::io::Error| PyValueError::new_err(format!("{}: {e}", p.display()));
-    let meta = std::fs::metadata(&p).map_err(io)?;
+    let Some(path) = path else { return Ok(host::config::shipped()) };
+    let io = |e: std::io::Error| PyValueError::new_err(format!("{}: {e}", path.display()));
+    let meta = std::fs::metadata(&path).map_err(io)?;
     let stamp = (meta.modified().map_err(io)?, meta.len());
     let mut last = LAST_READ.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, _, ctl)) = last.as_ref().filter(|(q, t, _)| *q == p && *t == stamp) {
-        return Ok(*ctl);
+    if let Some(r) = last.as_ref().filter(|r| r.path == path && r.stamp == stamp) {
+        return Ok(r.controllers);
     }
-    let text = std::fs::read_to_string(&p).map_err(io)?;
-    let ctl = host::config::Controllers::parse(&text, &p.display().to_string()).map_err(PyValueError::new_err)?;
-    *last = Some((p, stamp, ctl));
-    Ok(ctl)
+    let text = std::fs::read_to_string(&path).map_err(io)?;
+    let controllers =
+        host::config::Controllers::parse(&text, &path.display().to_string()).map_err(PyValueError::new_err)?;
+    *last = Some(Read { path, stamp, controllers });
+    Ok(controllers)
 }
 
 fn arm_named(name: &str) -> PyResult<Arm> {
-    [Arm::Jaco, Arm::Reacher]
+    Arm::ALL
         .into_iter()
         .find(|a| a.name() == name)
         .ok_or_else(|| PyValueError::new_err(format!("arm '{name}' is not 'jaco' or 'reacher'")))
