@@ -45,7 +45,7 @@ pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(Stri
             controllers.push(&r.controller);
         }
     }
-    let is_step = |r: &&Row| r.movement.starts_with("step");
+    let is_step = |r: &&Row| r.is_step();
     let settling = |c: &str| step_settling(of(rows, c));
     let osc: Vec<&Row> = of(rows, "pid").filter(|r| !is_step(r)).collect();
     controllers

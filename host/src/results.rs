@@ -122,9 +122,6 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
                 &mut |_| {},
             )?;
             let movements = s.rows.iter().map(|r| &r.movement).collect::<std::collections::BTreeSet<_>>().len();
-            if arm == suite::Arm::Reacher && tail.is_empty() {
-                reacher_rows = s.rows.clone();
-            }
             held_out.push(HeldOut {
                 arm: arm.name().into(),
                 reference: s.reference,
@@ -133,6 +130,9 @@ pub fn run_all(bench: &Bench, out: &Path, log: &mut dyn FnMut(&str)) -> Result<(
                 summary: s.summary,
                 acceptance: s.acceptance,
             });
+            if arm == suite::Arm::Reacher && tail.is_empty() {
+                reacher_rows = s.rows;
+            }
         }
     }
     log("experiment 7: Reacher's held-out split without its GO signal");

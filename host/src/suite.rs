@@ -217,6 +217,13 @@ pub struct Row {
     pub movement_time_s: f64,
 }
 
+impl Row {
+    /// Whether the movement is a single-joint step (not a reach).
+    pub fn is_step(&self) -> bool {
+        self.movement.starts_with("step")
+    }
+}
+
 /// The Gaussian kernel's reach on each side, samples (4σ; none for σ ≤ 0).
 fn half_width(sigma: f64) -> usize {
     if sigma > 0.0 {
@@ -438,8 +445,7 @@ pub fn median_min_jerk_r2<'a>(rows: impl IntoIterator<Item = &'a Row>) -> f64 {
 /// The spread of the single-joint steps' 2 % settling times among `rows`
 /// (a step that never settled counts as worst).
 pub fn step_settling<'a>(rows: impl IntoIterator<Item = &'a Row>) -> Spread {
-    let times: Vec<Option<f64>> =
-        rows.into_iter().filter(|r| r.movement.starts_with("step")).map(|r| r.settling_2pct_s).collect();
+    let times: Vec<Option<f64>> = rows.into_iter().filter(|r| r.is_step()).map(|r| r.settling_2pct_s).collect();
     spread(&times, false)
 }
 

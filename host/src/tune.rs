@@ -275,8 +275,7 @@ fn suite_loss(b: &Bench, arm: Arm, size: suite::Size) -> Result<f64, HostError> 
             .iter()
             .filter(|r| r.controller != osc.name())
             .map(|r| {
-                let short =
-                    if r.movement.starts_with("step") { r.final_error_rad - angle_step(&r.controller) } else { 0.0 };
+                let short = if r.is_step() { r.final_error_rad - angle_step(&r.controller) } else { 0.0 };
                 let rougher = match reference(&r.movement) {
                     Some(o) if r.movement.starts_with("reach") => {
                         (r.peak_jerk / o.peak_jerk - 0.8).max(0.0) + (o.ldlj + 0.2 - r.ldlj).max(0.0)
