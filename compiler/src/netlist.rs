@@ -184,6 +184,8 @@ struct JointSpec {
     rate_neg: Option<String>,
     extensor: Option<MotorNames>,
     flexor: Option<MotorNames>,
+    extensor_steps: Option<Vec<i64>>,
+    flexor_steps: Option<Vec<i64>>,
 }
 
 /// A joint's extensor or flexor: one output port, or several whose spikes
@@ -197,6 +199,8 @@ enum MotorNames {
 
 /// The most output ports one side of a joint may name.
 pub const MAX_MOTOR_PORTS: usize = 8;
+/// The most angle steps one spike of a motor unit may move its joint.
+pub const MAX_UNIT_STEPS: u32 = 64;
 
 // ---- the resolved network ----------------------------------------------------
 
@@ -383,6 +387,10 @@ pub struct Joint {
     pub extensor: Vec<String>,
     /// Spike probes whose spikes move the joint down (flexor, F).
     pub flexor: Vec<String>,
+    /// Angle steps one spike of each extensor unit makes (1 unless given).
+    pub extensor_steps: Vec<u32>,
+    /// Angle steps one spike of each flexor unit makes.
+    pub flexor_steps: Vec<u32>,
     /// Where it was declared.
     pub loc: Loc,
 }
@@ -1218,8 +1226,38 @@ fn joint(j: &JointSpec, prefix: &str, loc: &Loc, k: usize) -> Result<Joint, Netl
             ))
         }
     };
+    let steps = |given: &Option<Vec<i64>>, units: &[String], key: &str| -> Result<Vec<u32>, NetlistError> {
+        let Some(given) = given else { return Ok(vec![1; units.len()]) };
+        if given.len() != units.len() {
+            let rule = format!("{key}_steps gives {} numbers for {} {key} ports", given.len(), units.len());
+            return Err(NetlistError::new(loc, element.clone(), rule));
+        }
+        given
+            .iter()
+            .map(|&n| match u32::try_from(n) {
+                Ok(n) if (1..=MAX_UNIT_STEPS).contains(&n) => Ok(n),
+                _ => Err(NetlistError::new(
+                    loc,
+                    element.clone(),
+                    format!("{key}_steps = {n}: a unit's spike moves 1 to {MAX_UNIT_STEPS} angle steps"),
+                )),
+            })
+            .collect()
+    };
+    let extensor_steps = steps(&j.extensor_steps, &extensor, "extensor")?;
+    let flexor_steps = steps(&j.flexor_steps, &flexor, "flexor")?;
     let [error_pos, error_neg, rate_pos, rate_neg]: [String; 4] = names.try_into().expect("four names");
-    Ok(Joint { error_pos, error_neg, rate_pos, rate_neg, extensor, flexor, loc: loc.clone() })
+    Ok(Joint {
+        error_pos,
+        error_neg,
+        rate_pos,
+        rate_neg,
+        extensor,
+        flexor,
+        extensor_steps,
+        flexor_steps,
+        loc: loc.clone(),
+    })
 }
 
 /// Every joint's ports are ports of the network: inputs for the four

@@ -41,14 +41,21 @@ pub struct JointPorts {
     pub e: Vec<usize>,
     /// Indices of the F units among the image's spike probes.
     pub f: Vec<usize>,
+    /// Angle steps one spike of each E unit makes (the netlist's
+    /// `extensor_steps`, 1 unless given).
+    pub e_steps: Vec<u32>,
+    /// Angle steps one spike of each F unit makes.
+    pub f_steps: Vec<u32>,
 }
 
 impl JointPorts {
-    /// (E, F) spikes in `counts` (per spike probe): every unit's spike
-    /// moves the joint one step.
+    /// (E, F) angle steps from `counts` (spikes per spike probe): each
+    /// unit's spikes times the steps one of them makes.
     pub fn motor(&self, counts: &[u32]) -> (u32, u32) {
-        let sum = |units: &[usize]| units.iter().map(|&k| counts.get(k).copied().unwrap_or(0)).sum();
-        (sum(&self.e), sum(&self.f))
+        let sum = |units: &[usize], steps: &[u32]| {
+            units.iter().zip(steps).map(|(&k, &n)| counts.get(k).copied().unwrap_or(0) * n).sum()
+        };
+        (sum(&self.e, &self.e_steps), sum(&self.f, &self.f_steps))
     }
 }
 
@@ -76,6 +83,8 @@ pub fn joint_ports(image: &Image, joint: &compiler::netlist::Joint) -> Result<Jo
         dppc_neg: port(&joint.rate_neg)?,
         e: joint.extensor.iter().map(|n| probe(n)).collect::<Result<_, _>>()?,
         f: joint.flexor.iter().map(|n| probe(n)).collect::<Result<_, _>>()?,
+        e_steps: joint.extensor_steps.clone(),
+        f_steps: joint.flexor_steps.clone(),
     })
 }
 
@@ -189,8 +198,10 @@ mod tests {
             dppc_neg: CxAddr::new(0, 0, 3),
             e: vec![0],
             f: vec![1, 2],
+            e_steps: vec![1],
+            f_steps: vec![1, 4],
         };
-        assert_eq!(p.motor(&[3, 1, 2]), (3, 3), "units of one side add");
+        assert_eq!(p.motor(&[3, 1, 2]), (3, 9), "units of one side add, each spike its unit's steps");
         let enc =
             Encoding { error_gain: 1.0, velocity_gain: 0.1, max_bias: 0.5, error_deadband_rad: 0.0, scale: 1024.0 };
         let [ep, en, dp, dn] = enc.joint(&p, 1.0, 1.2, -2.0);

@@ -313,8 +313,15 @@ pub(crate) mod serde_arrays {
     }
 }
 
-/// Per plant step: from (step, q, goal, velocity) to the (E, F) spike counts
-/// of each joint, recording spikes and chip costs as it goes.
+/// The most angle steps a joint's commanded angle moves in one plant step
+/// (angle-increment arms): the steps of a spike worth several (a large
+/// motor unit's) follow one a step, as a burst of single spikes would, so
+/// that the command never jumps by more than one step at a time.
+const MAX_STEPS_PER_PLANT_STEP: i64 = 1;
+
+/// Per plant step: from (step, q, goal, velocity) to the (E, F) angle steps
+/// of each joint (one a spike, but for the CPU network's large units),
+/// recording spikes and chip costs as it goes.
 type MotorFn<'a, const N: usize> = Box<
     dyn FnMut(usize, &SVector<f64, N>, &SVector<f64, N>, &[f64], &mut Trajectory) -> Result<Vec<(u32, u32)>, HostError>
         + 'a,
@@ -577,8 +584,11 @@ pub fn run_schedule<const N: usize>(
     let window = ((cfg.velocity_window_steps as f64 * 1e-3 / arm.timestep).round() as usize).max(1);
     let mut windows: Vec<VelocityWindow> = (0..N).map(|_| VelocityWindow::new(window, arm.timestep)).collect();
     let mut cmd = s.q;
+    // Angle steps the spikes asked for and the command has not made yet
+    // (net, extensor positive); see `MAX_STEPS_PER_PLANT_STEP`.
+    let mut pending = [0i64; N];
     let snn_steps = setup.snn_steps_per_plant_step;
-    // Per plant step: (E, F) spike counts per joint.
+    // Per plant step: (E, F) angle steps per joint.
     let mut motor: MotorFn<N> = match controller {
         ControllerKind::Pid | ControllerKind::JointPid => unreachable!("handled above"),
         ControllerKind::SnnCpu(ablation) => {
@@ -596,11 +606,11 @@ pub fn run_schedule<const N: usize>(
                 let (theta, goal): (Vec<f64>, Vec<f64>) = (q.iter().copied().collect(), goal.iter().copied().collect());
                 let mut counts = vec![(0u32, 0u32); N];
                 for k in 0..snn_steps {
-                    for (j, (e, f)) in net.step(&theta, &goal, vel).into_iter().enumerate() {
-                        counts[j].0 += e;
-                        counts[j].1 += f;
+                    for (j, m) in net.step(&theta, &goal, vel).into_iter().enumerate() {
+                        counts[j].0 += m.steps[0];
+                        counts[j].1 += m.steps[1];
                         let t = step as u32 * snn_steps + k + 1;
-                        for (probe, n) in [(2 * j, e), (2 * j + 1, f)] {
+                        for (probe, n) in [(2 * j, m.spikes[0]), (2 * j + 1, m.spikes[1])] {
                             if n > 0 {
                                 rec.spikes.push((t, probe, n));
                             }
@@ -660,7 +670,10 @@ pub fn run_schedule<const N: usize>(
         let u = match twitch {
             None => {
                 for (j, &(e, f)) in counts.iter().enumerate() {
-                    cmd[j] += step_rad * (e as f64 - f as f64);
+                    pending[j] += i64::from(e) - i64::from(f);
+                    let now = pending[j].clamp(-MAX_STEPS_PER_PLANT_STEP, MAX_STEPS_PER_PLANT_STEP);
+                    pending[j] -= now;
+                    cmd[j] += step_rad * now as f64;
                 }
                 // No velocity feed-forward: a finite difference of the
                 // step-wise command would put a jerk spike on every spike.
@@ -936,6 +949,31 @@ mod tests {
         let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
         let run = run_schedule(&setup, controller, [0.0; 2], schedule, secs, None, None, &mut |_| {})?;
         Ok((run, setup.arm.timestep))
+    }
+
+    #[test]
+    fn a_large_units_steps_reach_the_command_one_at_a_time() {
+        // Jaco's joint 1 by 1 rad under the CPU network with and without its
+        // large motor units (three angle steps a spike).
+        let run = |w_large: f64| {
+            let mut setup = jaco_setup();
+            setup.tuning.snn.cpu.w_large = w_large;
+            setup.tuning.snn.cpu.large_unit_steps = 3;
+            let mut target = plant::arms::JACO_START;
+            target[0] += 1.0;
+            let controller = ControllerKind::SnnCpu(crate::snn_cpu::Ablation::default());
+            run_schedule(&setup, controller, plant::arms::JACO_START, &[(0.0, target)], 1.0, None, None, &mut |_| {})
+                .unwrap()
+        };
+        let step = jaco_setup().tuning.snn.angle_step_rad;
+        let (with, without) = (run(0.06), run(0.0));
+        for rec in [&with, &without] {
+            let largest = rec.command.windows(2).map(|w| (w[1][0] - w[0][0]).abs()).fold(0.0, f64::max);
+            assert!(largest <= step * (1.0 + 1e-9), "the command moved {largest} rad in one step");
+        }
+        // The large units' spikes are fewer than the steps they make.
+        let moved = |rec: &Trajectory| rec.command.last().unwrap()[0] - rec.command[0][0];
+        assert!(moved(&with) > 1.2 * moved(&without), "{} vs {}", moved(&with), moved(&without));
     }
 
     #[test]

@@ -23,6 +23,13 @@
 //! stops where the error is too small to sustain it, several angle steps
 //! short; a fine unit turns each ePPC spike into one angle step, at most one
 //! every `fine_refractory_ms`, and E or F silences its own.
+//!
+//! Also ours, and off unless `w_large` is set: a large motor unit a side (a
+//! size principle). It hears the ePPC without facilitation or inhibition,
+//! and its leak keeps it silent until the ePPC fires near its top rate, so
+//! it joins in only on large errors; each of its spikes moves the joint
+//! `large_unit_steps` angle steps. E's top rate caps the joint's speed, and
+//! with a GO signal that speed is what a bell over a large movement needs.
 
 use serde::Serialize;
 
@@ -124,6 +131,12 @@ pub struct CpuParams {
     /// joint further from the target than it is.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub error_deadband_rad: f64,
+    /// ePPC → large motor unit weight (ours; 0: no large units).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub w_large: f64,
+    /// Angle steps one spike of a large unit moves its joint.
+    #[serde(default = "large_unit_steps")]
+    pub large_unit_steps: u32,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -132,6 +145,10 @@ fn is_zero(x: &f64) -> bool {
 
 fn fine_refractory_ms() -> f64 {
     50.0
+}
+
+fn large_unit_steps() -> u32 {
+    8
 }
 
 /// E or F → its own fine unit: while the facilitated path moves the joint,
@@ -157,6 +174,8 @@ impl CpuParams {
             w_fine: 0.0,
             fine_refractory_ms: fine_refractory_ms(),
             error_deadband_rad: 0.0,
+            w_large: 0.0,
+            large_unit_steps: large_unit_steps(),
         }
     }
 }
@@ -173,6 +192,8 @@ struct Joint {
     psi: Lif,
     /// The fine units of E and F.
     fine: [Fine; 2],
+    /// The large units of E and F.
+    large: [Lif; 2],
     /// Facilitation of ePPC⁻ → E and of ePPC⁺ → F.
     fac: [f64; 2],
     /// Accumulated presynaptic inhibition.
@@ -196,11 +217,22 @@ impl Joint {
             f: motor,
             psi: motor,
             fine: [Fine { lif: motor, wait: 0 }; 2],
+            large: [motor; 2],
             fac: [0.0; 2],
             p: 0.0,
             spikes: [false; 7],
         }
     }
+}
+
+/// One joint's motor output in one step: index 0 the extensor side (E and
+/// its fine and large units), 1 the flexor side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Motor {
+    /// Spikes.
+    pub spikes: [u32; 2],
+    /// Angle steps they make (a large unit's spike makes several).
+    pub steps: [u32; 2],
 }
 
 /// The whole controller: one network per joint and the leading-joint coupling.
@@ -223,8 +255,9 @@ impl CpuNetwork {
     }
 
     /// One step: joint angles, targets and velocities in; per joint the
-    /// extensor and flexor spikes out (E and its fine unit, F and its).
-    pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<(u32, u32)> {
+    /// extensor and flexor side's spikes and angle steps out (E with its
+    /// fine and large units, F with its).
+    pub fn step(&mut self, theta: &[f64], target: &[f64], velocity: &[f64]) -> Vec<Motor> {
         let p = self.params;
         let (d_fac, d_psi) = self.decays;
         let previous: Vec<[bool; 7]> = self.joints.iter().map(|j| j.spikes).collect();
@@ -268,8 +301,18 @@ impl CpuNetwork {
                     fine[side] = j.fine[side].step(w(eppc, p.w_fine) + w(motor, FINE_INHIBITION), refractory);
                 }
             }
-            let count = |a: bool, b: bool| u32::from(a) + u32::from(b);
-            out.push((count(spikes[4], fine[0]), count(spikes[5], fine[1])));
+            let mut large = [false; 2];
+            if p.w_large > 0.0 {
+                for (side, eppc) in [s[1], s[0]].into_iter().enumerate() {
+                    large[side] = j.large[side].step(w(eppc, p.w_large));
+                }
+            }
+            let side = |k: usize| {
+                let (motor, fine, large) = (u32::from(spikes[4 + k]), u32::from(fine[k]), u32::from(large[k]));
+                (motor + fine + large, motor + fine + p.large_unit_steps * large)
+            };
+            let (e, f) = (side(0), side(1));
+            out.push(Motor { spikes: [e.0, f.0], steps: [e.1, f.1] });
         }
         out
     }
@@ -306,7 +349,7 @@ mod tests {
         let (theta, target, vel) = ([0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
         let mut e_spikes = 0;
         for _ in 0..300 {
-            e_spikes += net.step(&theta, &target, &vel)[0].0;
+            e_spikes += net.step(&theta, &target, &vel)[0].steps[0];
         }
         let (f_e, f_f, g) = net.adaptation(0);
         assert!(f_e > 0.1 && f_f == 0.0, "only the extensor side facilitates: {f_e} {f_f}");
@@ -324,7 +367,8 @@ mod tests {
         let spikes = |w_fine: f64| {
             let params = CpuParams { error_gain: 1.1, w_fine, fine_refractory_ms: 50.0, ..CpuParams::paper() };
             let mut net = CpuNetwork::new(6, crate::run::jaco_setup().coupling, params, Ablation::default());
-            let times: Vec<usize> = (0..3000).filter(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0 > 0).collect();
+            let times: Vec<usize> =
+                (0..3000).filter(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].steps[0] > 0).collect();
             times
         };
         assert!(spikes(0.0).is_empty(), "without fine units nothing moves the joint");
@@ -345,8 +389,32 @@ mod tests {
             net.step(&[0.0; 6], &far, &[0.0; 6]);
         }
         let past = [-0.003, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let first_f = (0..1000).find(|_| net.step(&[0.0; 6], &past, &[0.0; 6])[0].1 > 0);
+        let first_f = (0..1000).find(|_| net.step(&[0.0; 6], &past, &[0.0; 6])[0].steps[1] > 0);
         assert!(first_f.is_some_and(|t| t < 600), "F's first spike after the sign change: {first_f:?}");
+    }
+
+    #[test]
+    fn large_units_join_in_on_large_errors_only() {
+        // Per joint over 1 s from rest: (large-unit spikes, angle steps).
+        let run = |error: f64, w_large: f64| {
+            let params = CpuParams { error_gain: 2.2, w_fine: 0.4, w_large, large_unit_steps: 8, ..CpuParams::paper() };
+            let mut net = CpuNetwork::new(2, vec![], params, Ablation::default());
+            let (mut spikes, mut steps) = (0, 0);
+            for _ in 0..1000 {
+                let m = net.step(&[0.0; 2], &[error, 0.0], &[0.0; 2])[0];
+                spikes += m.spikes[0];
+                steps += m.steps[0];
+            }
+            (spikes, steps)
+        };
+        let (small, small_without) = (run(0.01, 0.04), run(0.01, 0.0));
+        assert_eq!(small, small_without, "a 10 mrad error recruits no large unit");
+        let (large, large_without) = (run(1.0, 0.04), run(1.0, 0.0));
+        let recruited = large.0 - large_without.0;
+        assert!(recruited > 20, "a 1 rad error recruits the large unit: {large:?} vs {large_without:?}");
+        // Each of their spikes moves the joint 8 angle steps; the others one.
+        assert_eq!(large.1 - large.0, 7 * recruited, "{large:?} vs {large_without:?}");
+        assert_eq!(large_without.0, large_without.1);
     }
 
     #[test]
@@ -356,7 +424,7 @@ mod tests {
             let mut net = CpuNetwork::new(2, vec![(0, 1)], params, Ablation::default());
             (0..3000)
                 .map(|_| net.step(&[0.0; 2], &[error, -error], &[0.0; 2]))
-                .fold(0, |n, s| n + s.iter().map(|(e, f)| e + f).sum::<u32>())
+                .fold(0, |n, s| n + s.iter().map(|m| m.steps[0] + m.steps[1]).sum::<u32>())
         };
         assert_eq!(motor(0.0009), 0, "0.9 mrad, inside a 1 mrad deadband");
         assert!(motor(0.003) > 0, "3 mrad moves both joints");
@@ -367,7 +435,7 @@ mod tests {
         let target = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let count = |ablation| {
             let mut net = jaco(ablation);
-            (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].0).sum::<u32>()
+            (0..100).map(|_| net.step(&[0.0; 6], &target, &[0.0; 6])[0].steps[0]).sum::<u32>()
         };
         let full = count(Ablation::default());
         let no_fac = count(Ablation { psi: true, facilitation: true });

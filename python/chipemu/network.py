@@ -188,9 +188,11 @@ class Network:
         """A spike probe the host reads."""
         self._add("output", {"name": name, "population": population})
 
-    def joint(self, **ports: str | list[str]) -> None:
+    def joint(self, **ports: str | list[str] | list[int]) -> None:
         """Which ports carry one arm joint (``error_pos`` …, or ``prefix``);
-        ``extensor`` and ``flexor`` may list several motor units."""
+        ``extensor`` and ``flexor`` may list several motor units, and
+        ``extensor_steps`` and ``flexor_steps`` how many angle steps one
+        spike of each makes (1 each unless given)."""
         self._add("joint", dict(ports))
 
     def instance(self, name: str, netlist: str | os.PathLike) -> None:
