@@ -20,6 +20,27 @@ pub struct Check {
     /// Whether the check measures a movement the tuning search was fitted
     /// to (so it restates a tuned number rather than testing on new data).
     pub restates_tuning: bool,
+    /// Why a paper number is no longer required, where a deliberate
+    /// change of ours gave it up: the check is still measured and shown,
+    /// but it does not fail the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub given_up: Option<String>,
+}
+
+impl Check {
+    /// Whether the run fails on this check.
+    pub fn fails(&self) -> bool {
+        !self.pass && self.given_up.is_none()
+    }
+
+    /// The verdict as the tables print it.
+    pub fn verdict(&self) -> &'static str {
+        match (self.pass, &self.given_up) {
+            (true, _) => "pass",
+            (false, Some(_)) => "not met",
+            (false, None) => "FAIL",
+        }
+    }
 }
 
 /// Peak-to-peak end-effector motion a hold may show and still count as
@@ -53,7 +74,7 @@ pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(Stri
         .map(|c| {
             let mut out = Vec::new();
             let mut check = |name: &str, value: String, bound: String, pass: bool| {
-                out.push(Check { name: name.into(), value, bound, pass, restates_tuning: false })
+                out.push(Check { name: name.into(), value, bound, pass, restates_tuning: false, given_up: None })
             };
             let steps: Vec<&Row> = of(rows, c).filter(is_step).collect();
             let reaches: Vec<&Row> = of(rows, c).filter(|r| !is_step(r)).collect();
@@ -134,6 +155,22 @@ pub fn held_out(rows: &[Row], angle_step_rad: &dyn Fn(&str) -> f64) -> Vec<(Stri
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_given_up_check_is_shown_but_does_not_fail_the_run() {
+        let c = |pass: bool, given_up: Option<&str>| Check {
+            name: "x".into(),
+            value: String::new(),
+            bound: String::new(),
+            pass,
+            restates_tuning: true,
+            given_up: given_up.map(str::to_string),
+        };
+        assert_eq!((c(true, None).verdict(), c(true, None).fails()), ("pass", false));
+        assert_eq!((c(false, None).verdict(), c(false, None).fails()), ("FAIL", true));
+        assert_eq!((c(false, Some("why")).verdict(), c(false, Some("why")).fails()), ("not met", false));
+        assert_eq!(c(true, Some("why")).verdict(), "pass");
+    }
 
     fn row(controller: &str, movement: &str, spiking: bool) -> Row {
         Row {

@@ -16,6 +16,9 @@ pub const MAX_WINDOW: usize = 10_000;
 pub const MAX_TWITCH_MS: f64 = 1000.0;
 /// The slowest GO signal a controllers file may ask for, ms.
 pub const MAX_GO_MS: f64 = 10_000.0;
+/// The most angle steps one spike of a large motor unit may make (a size
+/// principle, not a jump across the joint's range).
+pub const MAX_LARGE_UNIT_STEPS: u32 = 64;
 
 /// One arm's controller parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,10 +92,17 @@ impl Controllers {
                 ("snn.cpu.w_fine", s.cpu.w_fine),
                 ("snn.cpu.fine_refractory_ms", s.cpu.fine_refractory_ms),
                 ("snn.cpu.error_deadband_rad", s.cpu.error_deadband_rad),
+                ("snn.cpu.w_large", s.cpu.w_large),
                 ("snn.encoding.error_deadband_rad", s.encoding.error_deadband_rad),
             ];
             if let Some((k, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
                 return Err(format!("{arm}.{k} = {v} must not be negative"));
+            }
+            if !(1..=MAX_LARGE_UNIT_STEPS).contains(&s.cpu.large_unit_steps) {
+                return Err(format!(
+                    "{arm}.snn.cpu.large_unit_steps = {} is outside 1..={MAX_LARGE_UNIT_STEPS}",
+                    s.cpu.large_unit_steps
+                ));
             }
             if let Some(v) = s.chip_angle_step_rad {
                 if v <= 0.0 {
@@ -172,10 +182,7 @@ mod tests {
             (set("angle_step_rad", "-0.001"), "jaco.snn.angle_step_rad = -0.001 must be positive"),
             (set("chip_angle_step_rad", "0"), "jaco.snn.chip_angle_step_rad = 0 must be positive"),
             (set("fine_refractory_ms", "-5.0"), "jaco.snn.cpu.fine_refractory_ms = -5 must not be negative"),
-            (
-                set("error_deadband_rad", "-0.001"),
-                "reacher.snn.encoding.error_deadband_rad = -0.001 must not be negative",
-            ),
+            (set("error_deadband_rad", "-0.001"), "jaco.snn.encoding.error_deadband_rad = -0.001 must not be negative"),
             (
                 SHIPPED.replace("[jaco.snn]\n", "[jaco.snn]\ntwitch_ms = 100\n"),
                 "jaco.snn.twitch_ms = 100: Jaco's spikes are angle increments",
@@ -185,6 +192,9 @@ mod tests {
                 "jaco.snn.efference_copy = true: Jaco's spikes move commanded angles",
             ),
             (set("go_ms", "-1"), "jaco.snn.go_ms = -1 is outside 0..=10000"),
+            (set("w_large", "-0.1"), "jaco.snn.cpu.w_large = -0.1 must not be negative"),
+            (set("large_unit_steps", "0"), "jaco.snn.cpu.large_unit_steps = 0 is outside 1..=64"),
+            (set("large_unit_steps", "-3"), "large_unit_steps"),
             (
                 SHIPPED.replace("\ntwitch_ms = 200.0\n", "\ntwitch_ms = 5000\n"),
                 "reacher.snn.twitch_ms = 5000 is outside 0..=1000",

@@ -182,6 +182,9 @@ fn drive<const N: usize>(
 pub struct StepRow {
     /// Our controller.
     pub controller: String,
+    /// Which it is.
+    #[serde(skip)]
+    pub kind: ControllerKind,
     /// The paper's row it stands beside.
     pub paper_row: String,
     /// Overshoot, %.
@@ -228,6 +231,14 @@ fn smooth_row(controller: String, rec: &Trajectory, m: &Metrics, dt: f64) -> Smo
     }
 }
 
+/// Whether Table I's row for `controller` is a step response the paper's
+/// rise and settling apply to: not for a spiking network with a GO signal
+/// on Jaco (ours), under which the step is a gently started, bell-shaped
+/// movement instead.
+pub fn table1_is_a_step_response(ctl: &Controllers, controller: ControllerKind) -> bool {
+    !matches!(controller, ControllerKind::SnnCpu(_) | ControllerKind::SnnChip) || ctl.jaco.snn.go_ms(controller) <= 0.0
+}
+
 /// Experiment 1: Table I's joint-1 step under pid-joint, snn-cpu and snn-chip.
 pub fn table1(b: &Bench) -> Result<Vec<(StepRow, Trajectory)>, HostError> {
     let mut target = plant::arms::JACO_START;
@@ -246,6 +257,7 @@ pub fn table1(b: &Bench) -> Result<Vec<(StepRow, Trajectory)>, HostError> {
             let (j, band) = (joint1(&m.joints)?, joint1(&m.joints_paper_band)?);
             let row = StepRow {
                 controller: kind.name(),
+                kind,
                 paper_row: name.into(),
                 overshoot_pct: j.overshoot_pct,
                 rise_ms: ms(j.rise_time_s),
@@ -340,6 +352,17 @@ fn distances_at_interval_ends<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn table1_timing_applies_to_a_step_response_only() {
+        let b = Bench::new(crate::config::shipped()).unwrap();
+        let (cpu, chip) = (ControllerKind::SnnCpu(Ablation::default()), ControllerKind::SnnChip);
+        let applies = |ctl: &Controllers, kind| table1_is_a_step_response(ctl, kind);
+        assert!(applies(&b.ctl, ControllerKind::JointPid));
+        assert!(!applies(&b.ctl, cpu) && !applies(&b.ctl, chip), "the shipped Jaco networks have a GO signal");
+        let off = b.without_go(Arm::Jaco);
+        assert!(applies(&off.ctl, cpu) && applies(&off.ctl, chip));
+    }
 
     #[test]
     fn without_go_switches_one_arms_go_signal_off_everywhere_the_runs_read_it() {

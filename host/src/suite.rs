@@ -694,8 +694,7 @@ pub fn print_summary(out: &mut dyn std::io::Write, r: &SuiteResult) -> std::io::
     for (controller, checks) in &r.acceptance {
         writeln!(out, "\n{controller}: acceptance")?;
         for c in checks {
-            let verdict = if c.pass { "pass" } else { "FAIL" };
-            writeln!(out, "  {verdict} {}: {} ({})", c.name, c.value, c.bound)?;
+            writeln!(out, "  {} {}: {} ({})", c.verdict(), c.name, c.value, c.bound)?;
         }
     }
     Ok(())

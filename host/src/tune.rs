@@ -309,7 +309,10 @@ pub fn loss(c: &Candidate, nets: &(Network, Network), arm: Arm, size: suite::Siz
                     l += (row.overshoot_pct - 1.5).max(0.0);
                 } else {
                     l += row.overshoot_pct;
-                    l += 4.0 * outside(row.rise_ms, rise, 0.08) + 4.0 * outside(row.settling_20pct_ms, settle, 0.08);
+                    if ex::table1_is_a_step_response(&b.ctl, row.kind) {
+                        l +=
+                            4.0 * outside(row.rise_ms, rise, 0.08) + 4.0 * outside(row.settling_20pct_ms, settle, 0.08);
+                    }
                 }
             }
             let smooth = ex::smoothness(&b)?;
@@ -593,7 +596,7 @@ mod tests {
             .count();
         assert_eq!(ppc, 12, "both ePPCs of all six joints");
         // The coupling (e → e across joints) is not a searched weight.
-        assert!(net.connections.iter().any(|c| c.pattern_weight() == Some(Weight::Float(-0.3))));
+        assert!(net.connections.iter().any(|c| c.pattern_weight() == Some(Weight::Float(-0.15))));
     }
 
     #[test]

@@ -557,10 +557,10 @@ fn experiment(which: Experiment) -> Result<()> {
             let doc = doc.unwrap_or_else(|| out.join("results.md"));
             host::results::write(&out, (!no_doc).then_some(doc.as_path()), &results, &runs)?;
             for c in &results.checks {
-                eprintln!("{} {}: {} ({})", if c.pass { "pass" } else { "FAIL" }, c.name, c.value, c.bound);
+                eprintln!("{} {}: {} ({})", c.verdict(), c.name, c.value, c.bound);
             }
             eprintln!("host: wrote {} in {:.1} s", out.join("results.json").display(), started.elapsed().as_secs_f64());
-            let failed = results.checks.iter().filter(|c| !c.pass).count();
+            let failed = results.checks.iter().filter(|c| c.fails()).count();
             if failed > 0 {
                 bail!("{failed} acceptance check(s) failed");
             }
