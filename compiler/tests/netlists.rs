@@ -1,5 +1,5 @@
 //! The compiler on real files: every shipped netlist compiles to its
-//! resource figures (the paper's joint with two fine motor units) and runs
+//! resource figures (the paper's joint with fine and large motor units) and runs
 //! on the emulator; every bad netlist in
 //! `tests/bad/` fails with the error its first line expects, at its line and
 //! column.
@@ -16,9 +16,10 @@ fn shipped_netlists_dir() -> std::path::PathBuf {
 #[test]
 fn shipped_netlists_have_their_resources() {
     // Both joint networks add two fine motor units and their four
-    // connections to the paper's 10 compartments and 8 connections.
+    // connections to the paper's 10 compartments and 8 connections; Jaco's
+    // also two large motor units and their two connections.
     for (name, cx, connections) in
-        [("one_joint", 12, 12), ("reacher_joint", 12, 12), ("reacher", 24, 26), ("jaco", 72, 90)]
+        [("one_joint", 14, 14), ("reacher_joint", 12, 12), ("reacher", 24, 26), ("jaco", 84, 102)]
     {
         let c = compile_file(&shipped_netlists_dir().join(format!("{name}.toml"))).unwrap();
         let r = report(&c.image);
@@ -47,7 +48,7 @@ fn shipped_netlists_run_on_the_chip() {
             let is = |m: &str| probe.name.ends_with(&format!(".{m}")) || probe.name == m;
             if is("e") || is("eppc_neg") || is("e_fine") {
                 assert!(n > 0, "{name}: {} never fired", probe.name);
-            } else {
+            } else if !is("e_large") {
                 assert_eq!(n, 0, "{name}: {} fired without drive", probe.name);
             }
         }
@@ -58,8 +59,8 @@ fn shipped_netlists_run_on_the_chip() {
 fn ports_and_channels_follow_the_netlist() {
     let c = compile_file(&shipped_netlists_dir().join("jaco.toml")).unwrap();
     assert_eq!(c.image.bias_ports.len(), 24);
-    // E, F, the fine units and the four PPCs of each joint.
-    assert_eq!(c.image.spike_probes.len(), 48);
+    // E, F, the fine and large units and the four PPCs of each joint.
+    assert_eq!(c.image.spike_probes.len(), 60);
     assert_eq!(c.image.bias_ports[0].name, "j1.eppc_pos");
     assert_eq!(c.image.snips, vec!["io".to_string()]);
     let bias = c.image.channels.iter().find(|ch| ch.name == "io.bias").unwrap();
@@ -183,6 +184,7 @@ rate_pos = "drive"
 rate_neg = "drive"
 extensor = ["e", "e_fast"]
 flexor = "f"
+extensor_steps = [1, 3]
 "#;
     std::fs::write(dir.join("unit.toml"), unit).unwrap();
     let arm = "[network]\nname = \"arm\"\n[[instance]]\nname = \"a\"\nnetlist = \"unit.toml\"\n\
@@ -192,6 +194,65 @@ flexor = "f"
     assert_eq!(c.joints.len(), 2);
     assert_eq!(c.joints[1].extensor, ["b.e", "b.e_fast"]);
     assert_eq!(c.joints[1].flexor, ["b.f"]);
+    assert_eq!((c.joints[1].extensor_steps.clone(), c.joints[1].flexor_steps.clone()), (vec![1, 3], vec![1]));
     assert_eq!(c.joints[0].error_pos, "a.drive");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_units_steps_are_checked_against_its_side() {
+    let dir = std::env::temp_dir().join(format!("chipemu-unit-steps-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let unit = r#"
+[network]
+name = "unit"
+[[population]]
+name = "drive"
+threshold = 1.0
+[[population]]
+name = "e"
+threshold = 1.0
+[[population]]
+name = "e_fast"
+threshold = 2.0
+[[population]]
+name = "f"
+threshold = 1.0
+[[connection]]
+from = "drive"
+to = "e"
+weight = 1.5
+[[input]]
+name = "drive"
+population = "drive"
+[[output]]
+name = "e"
+population = "e"
+[[output]]
+name = "e_fast"
+population = "e_fast"
+[[output]]
+name = "f"
+population = "f"
+[[joint]]
+error_pos = "drive"
+error_neg = "drive"
+rate_pos = "drive"
+rate_neg = "drive"
+extensor = ["e", "e_fast"]
+flexor = "f"
+extensor_steps = [1, 3]
+"#;
+    for (steps, rule) in [
+        ("[1]", "extensor_steps gives 1 numbers for 2 extensor ports"),
+        ("[1, 0]", "extensor_steps = 0: a unit's spike moves 1 to 64 angle steps"),
+        ("[1, 65]", "extensor_steps = 65"),
+        ("[-1, 2]", "extensor_steps = -1"),
+    ] {
+        let path = dir.join("unit.toml");
+        std::fs::write(&path, unit.replace("extensor_steps = [1, 3]", &format!("extensor_steps = {steps}"))).unwrap();
+        let e = compile_file(&path).unwrap_err().to_string();
+        assert!(e.contains("unit.toml") && e.contains("joint 1") && e.contains(rule), "{e}");
+    }
     std::fs::remove_dir_all(dir).unwrap();
 }

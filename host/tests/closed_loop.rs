@@ -1,7 +1,7 @@
 //! The closed loop on Jaco2: the spiking controller on the embedded chip and
 //! the OSC baseline both bring the arm to its target (Table I's movement).
 
-use host::run::{embedded_jaco, metrics, run_jaco, ControllerKind};
+use host::run::{embedded_jaco, metrics, run_jaco, run_schedule, ControllerKind};
 
 fn targets() -> ([f64; 6], [f64; 6]) {
     let start = plant::arms::JACO_START;
@@ -61,23 +61,33 @@ fn runs_are_deterministic() {
 fn snn_cpu_reaches_the_target_and_facilitation_slows_the_start() {
     use host::snn_cpu::Ablation;
     let (start, target) = targets();
-    let snn = host::run::compile_jaco().unwrap();
+    // The paper's step and network, without the GO signal and the large
+    // motor units (ours), which set the start themselves.
+    let mut setup = host::run::jaco_setup();
+    setup.tuning.snn.go_ms = Some(0.0);
+    setup.tuning.snn.cpu.w_large = 0.0;
     let run = |ablation| {
-        let rec = run_jaco(ControllerKind::SnnCpu(ablation), start, target, 3.0, None, Some(&snn)).unwrap();
-        metrics(&rec, 0.001)
+        let kind = ControllerKind::SnnCpu(ablation);
+        run_schedule(&setup, kind, start, &[(0.0, target)], 3.0, None, None, &mut |_| {}).unwrap()
     };
     let full = run(Ablation::default());
-    assert!(full.final_error_rad[0].abs() < 0.05, "joint 1 ends {} rad off", full.final_error_rad[0]);
-    let j1 = full.joints[0].as_ref().expect("joint 1 steps");
+    let m = metrics(&full, 0.001);
+    assert!(m.final_error_rad[0].abs() < 0.05, "joint 1 ends {} rad off", m.final_error_rad[0]);
+    let j1 = m.joints[0].as_ref().expect("joint 1 steps");
     assert!(j1.overshoot_pct < 5.0, "overshoot {}", j1.overshoot_pct);
+    // When joint 1 has covered a tenth of the step.
+    let start_s = |rec: &host::run::Trajectory| {
+        let k = rec.q.iter().position(|q| q[0] - start[0] >= 0.1 * (target[0] - start[0])).unwrap();
+        rec.t[k]
+    };
     let bare = run(Ablation { psi: true, facilitation: true });
-    let (r_full, r_bare) = (j1.rise_time_s.unwrap(), bare.joints[0].as_ref().unwrap().rise_time_s.unwrap());
-    assert!(r_bare < r_full, "without facilitation and PSI the movement starts sooner: {r_bare} vs {r_full}");
+    let (s_full, s_bare) = (start_s(&full), start_s(&bare));
+    assert!(s_bare < s_full, "without facilitation and PSI the movement starts sooner: {s_bare} vs {s_full} s");
 }
 
 #[test]
 fn reacher_calibration_and_torque_increments() {
-    use host::run::{calibrate_reacher, compile_controller, embedded, reacher_setup, run_schedule};
+    use host::run::{calibrate_reacher, compile_controller, embedded, reacher_setup};
     // The paper's calibration: the torque impulse that moves a joint by the
     // angle step. Armature dominates and damping is 1 N·m·s, so it is close
     // to Δθ · b / dt = 0.002 · 1 / 0.01 = 0.2 N·m.

@@ -113,7 +113,7 @@ def test_weight_matrices_are_checked():
 def test_report_and_image_files(tmp_path):
     img = chipemu.shipped("jaco")
     r = img.report()
-    assert (r["compartments"], r["connections"], r["cores"]) == (72, 90, 1)
+    assert (r["compartments"], r["connections"], r["cores"]) == (84, 102, 1)
     assert len(img.bias_ports) == 24 and len(img.spike_probes) == len(r["spike_probes"]) > 0
     img.save(str(tmp_path / "j.img"))
     assert chipemu.Image.load(str(tmp_path / "j.img")) == img

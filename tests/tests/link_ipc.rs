@@ -55,7 +55,7 @@ fn refused_frames_are_counted_and_the_server_keeps_serving() {
     let ok = link.exchange(&BiasFrame::new(4, 3, &[])).unwrap();
     assert_eq!((ok.status, ok.errors, ok.time_step), (0, 3, 3));
     let status = link.request(&ControlRequest::new(ControlOp::Status, "")).unwrap();
-    assert_eq!((status.errors, status.probes, status.biases), (3, 48, 24));
+    assert_eq!((status.errors, status.probes, status.biases), (3, 60, 24));
     let bad = link.request(&ControlRequest { version: 7, ..ControlRequest::new(ControlOp::Status, "") }).unwrap();
     assert_ne!(bad.status, 0);
     assert!(bad.message().contains("protocol version 7"));

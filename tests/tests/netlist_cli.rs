@@ -24,14 +24,14 @@ fn compile_report_and_run_jaco() {
     let o = run("netlist", &["report", img.to_str().unwrap(), "--json"]);
     assert!(o.status.success());
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((r["compartments"].as_u64(), r["connections"].as_u64()), (Some(72), Some(90)));
+    assert_eq!((r["compartments"].as_u64(), r["connections"].as_u64()), (Some(84), Some(102)));
     assert_eq!((r["cores"].as_u64(), r["chips"].as_u64()), (Some(1), Some(1)));
     assert_eq!(r["per_core"].as_array().map(Vec::len), Some(1));
 
     // The same report straight from the netlist.
     let o = run("netlist", &["report", &netlists("jaco")]);
     let table = String::from_utf8_lossy(&o.stdout);
-    assert!(table.starts_with("jaco: 72 compartments, 90 connections on 1 core(s) of 1 chip(s)"), "{table}");
+    assert!(table.starts_with("jaco: 84 compartments, 102 connections on 1 core(s) of 1 chip(s)"), "{table}");
 
     let o =
         run("chipemu", &["run", img.to_str().unwrap(), "--steps", "20", "--probe", "j1.e", "--probe", "j6.fac_f_root"]);
