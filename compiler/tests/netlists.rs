@@ -142,11 +142,9 @@ fn the_documented_example_compiles() {
     assert_eq!(c.image.bias_ports[0].name, "drive");
 }
 
-#[test]
-fn a_joint_side_may_list_several_motor_units() {
-    let dir = std::env::temp_dir().join(format!("chipemu-motor-units-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let unit = r#"
+/// A one-joint netlist whose extensor has two motor units, the second
+/// making three angle steps a spike.
+const MOTOR_UNITS: &str = r#"
 [network]
 name = "unit"
 [[population]]
@@ -186,6 +184,12 @@ extensor = ["e", "e_fast"]
 flexor = "f"
 extensor_steps = [1, 3]
 "#;
+
+#[test]
+fn a_joint_side_may_list_several_motor_units() {
+    let dir = std::env::temp_dir().join(format!("chipemu-motor-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let unit = MOTOR_UNITS;
     std::fs::write(dir.join("unit.toml"), unit).unwrap();
     let arm = "[network]\nname = \"arm\"\n[[instance]]\nname = \"a\"\nnetlist = \"unit.toml\"\n\
                [[instance]]\nname = \"b\"\nnetlist = \"unit.toml\"\n";
@@ -203,46 +207,7 @@ extensor_steps = [1, 3]
 fn a_units_steps_are_checked_against_its_side() {
     let dir = std::env::temp_dir().join(format!("chipemu-unit-steps-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let unit = r#"
-[network]
-name = "unit"
-[[population]]
-name = "drive"
-threshold = 1.0
-[[population]]
-name = "e"
-threshold = 1.0
-[[population]]
-name = "e_fast"
-threshold = 2.0
-[[population]]
-name = "f"
-threshold = 1.0
-[[connection]]
-from = "drive"
-to = "e"
-weight = 1.5
-[[input]]
-name = "drive"
-population = "drive"
-[[output]]
-name = "e"
-population = "e"
-[[output]]
-name = "e_fast"
-population = "e_fast"
-[[output]]
-name = "f"
-population = "f"
-[[joint]]
-error_pos = "drive"
-error_neg = "drive"
-rate_pos = "drive"
-rate_neg = "drive"
-extensor = ["e", "e_fast"]
-flexor = "f"
-extensor_steps = [1, 3]
-"#;
+    let unit = MOTOR_UNITS;
     for (steps, rule) in [
         ("[1]", "extensor_steps gives 1 numbers for 2 extensor ports"),
         ("[1, 0]", "extensor_steps = 0: a unit's spike moves 1 to 64 angle steps"),
