@@ -16,9 +16,6 @@ pub const MAX_WINDOW: usize = 10_000;
 pub const MAX_TWITCH_MS: f64 = 1000.0;
 /// The slowest GO signal a controllers file may ask for, ms.
 pub const MAX_GO_MS: f64 = 10_000.0;
-/// The most angle steps one spike of a large motor unit may make (a size
-/// principle, not a jump across the joint's range).
-pub const MAX_LARGE_UNIT_STEPS: u32 = 64;
 
 /// One arm's controller parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -98,9 +95,11 @@ impl Controllers {
             if let Some((k, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
                 return Err(format!("{arm}.{k} = {v} must not be negative"));
             }
-            if !(1..=MAX_LARGE_UNIT_STEPS).contains(&s.cpu.large_unit_steps) {
+            // As many as a chip network's motor unit may make (netlist `extensor_steps`).
+            let most = compiler::netlist::MAX_UNIT_STEPS;
+            if !(1..=most).contains(&s.cpu.large_unit_steps) {
                 return Err(format!(
-                    "{arm}.snn.cpu.large_unit_steps = {} is outside 1..={MAX_LARGE_UNIT_STEPS}",
+                    "{arm}.snn.cpu.large_unit_steps = {} is outside 1..={most}",
                     s.cpu.large_unit_steps
                 ));
             }

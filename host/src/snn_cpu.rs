@@ -148,7 +148,7 @@ fn fine_refractory_ms() -> f64 {
 }
 
 fn large_unit_steps() -> u32 {
-    8
+    3
 }
 
 /// E or F → its own fine unit: while the facilitated path moves the joint,
