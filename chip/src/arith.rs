@@ -22,11 +22,10 @@ pub fn decay_trunc0_24(x: i32, r: i32) -> i32 {
     let m = x.unsigned_abs();
     let r = r as u32;
     let mag = ((m >> DECAY_SHIFT) * r + (((m & (DECAY_ONE as u32 - 1)) * r) >> DECAY_SHIFT)) as i32;
-    if x < 0 {
-        -mag
-    } else {
-        mag
-    }
+    // x's sign put back without a select (all ones when x < 0): written as
+    // an `if`, LLVM multiplied both x and −x and blended, twice the work.
+    let sign = x >> 31;
+    (mag ^ sign).wrapping_sub(sign)
 }
 
 /// Wraps `x` to a `bits`-wide two's complement value, as the chip's adders do.
