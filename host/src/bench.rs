@@ -24,7 +24,7 @@ pub struct BenchLine {
     pub median: f64,
     /// 99th percentile, µs (round trip only).
     pub p99: Option<f64>,
-    /// Samples or simulated seconds.
+    /// Samples (round trip) or simulated milliseconds (closed loop).
     pub n: u64,
 }
 
@@ -174,7 +174,7 @@ pub fn bench(
         measure: "closed_loop_realtime_factor_embedded".into(),
         median: loop_seconds / t.elapsed().as_secs_f64(),
         p99: None,
-        n: loop_seconds as u64,
+        n: (loop_seconds * 1000.0).round() as u64,
     });
     link.reset()?;
     let t = Instant::now();
@@ -183,7 +183,7 @@ pub fn bench(
         measure: "closed_loop_realtime_factor_ipc".into(),
         median: loop_seconds / t.elapsed().as_secs_f64(),
         p99: None,
-        n: loop_seconds as u64,
+        n: (loop_seconds * 1000.0).round() as u64,
     });
     let _ = link.request(&ControlRequest::new(ControlOp::Shutdown, ""));
     Ok(out)

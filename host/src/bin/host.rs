@@ -620,7 +620,7 @@ fn bench(json: bool, round_trips: usize, seconds: f64) -> Result<()> {
             let u = if l.measure.ends_with("_us") { " µs" } else { "× " };
             println!("{:<40} median {:>8.2}{u}   p99 {:>8.2}{u}   ({} round trips)", l.measure, l.median, p99, l.n);
         } else {
-            println!("{:<40} {:>8.1}× real time   ({} s simulated)", l.measure, l.median, l.n);
+            println!("{:<40} {:>8.1}× real time   ({} ms simulated)", l.measure, l.median, l.n);
         }
     }
     Ok(())
