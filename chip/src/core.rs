@@ -4,10 +4,11 @@
 //! into the accumulators (§1 steps 1–2) and the compartment update (§1
 //! steps 3–10, with the tree joins of §2).
 //!
-//! A spike's synapses are queued on their core as soon as the spike is
-//! sent, and the core adds them into its accumulators just before its next
-//! update, when its accumulators are in cache anyway; sums commute, so the
-//! order spikes arrive in changes nothing.
+//! A spike that reaches a list of one synapse adds it into its core's
+//! accumulators as soon as it is sent; a longer list is queued on its core,
+//! which reads it and adds it in just before its next update, when its
+//! accumulators are in cache anyway. Sums commute, so the order spikes
+//! arrive in changes nothing.
 
 use crate::arith::{bias_value, decay_trunc0, decay_trunc0_24, wrap_signed};
 use crate::image::{CoreImage, Image};
@@ -75,13 +76,16 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
     let n = l.q.len();
     let (u, v, refractory, spiked) = (&mut l.u[..n], &mut l.v[..n], &mut l.refractory[..n], &mut l.spiked[..n]);
     let (bias, r_u, r_v, vth, refract) = (&l.bias[..n], &l.r_u[..n], &l.r_v[..n], &l.vth[..n], &l.refract[..n]);
-    let (mut q_w, mut u_w, mut u2_w, mut hi, mut lo, mut active) = (0u32, 0u32, 0u32, 0u32, 0u32, 0u32);
+    // Wraps and active updates are counted by their complements (values
+    // that stayed, compartments with nothing to do): a compare's mask then
+    // adds in one instruction, where `!=` took two and more registers.
+    let (mut q_same, mut u_same, mut u2_same, mut hi, mut lo, mut idle) = (0u32, 0u32, 0u32, 0u32, 0u32, 0u32);
     for cx in 0..n {
         // Step 3: this step's input, wrapped to 22 bits; the slot is reused.
         let q_raw = l.q[cx];
         l.q[cx] = 0;
         // Work to do (the timing model's "active" update).
-        active += u32::from((q_raw | u[cx] | v[cx] | bias[cx] | i32::from(refractory[cx])) != 0);
+        idle += u32::from((q_raw | u[cx] | v[cx] | bias[cx] | i32::from(refractory[cx])) == 0);
         let q0 = wrap_signed(q_raw, Q_BITS);
         // Step 4: current decays toward zero, then takes the input.
         let u_raw = decay_trunc0_24(u[cx], r_u[cx]) + q0;
@@ -103,13 +107,35 @@ fn plain_kernel(l: Lanes<'_>, vmin: i32, vmax: i32) -> [u32; 6] {
         v[cx] = vn & !fired;
         refractory[cx] = (((refr_new & fired) | (refr & !fired)).max(1) - 1) as u8;
         spiked[cx] = u8::from(spike);
-        q_w += u32::from(q0 != q_raw);
-        u_w += u32::from(un != u_raw);
-        u2_w += u32::from(u2 != u2_raw);
+        q_same += u32::from(q0 == q_raw);
+        u_same += u32::from(un == u_raw);
+        u2_same += u32::from(u2 == u2_raw);
         hi += u32::from(v_raw > vmax);
         lo += u32::from(v_raw < vmin);
     }
-    [q_w, u_w, u2_w, hi, lo, active]
+    let n = n as u32;
+    [n - q_same, n - u_same, n - u2_same, hi, lo, n - idle]
+}
+
+/// Bit k set when `flags[k]` is (up to 64 flags, each 0 or 1). Eight flags
+/// read as one little-endian word and multiplied by `GATHER` land in the
+/// product's top byte as bits 0–7: flag k's term reaches bit 56 + k, and
+/// every cross term lands on its own bit below 56 or above 63, so no carry
+/// disturbs them.
+#[inline(always)]
+fn spike_bits(flags: &[u8]) -> u64 {
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    let mut chunks = flags.chunks_exact(8);
+    let mut bits = 0;
+    for (k, c) in (&mut chunks).enumerate() {
+        let word = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        bits |= (word.wrapping_mul(GATHER) >> 56) << (8 * k);
+    }
+    let done = flags.len() - chunks.remainder().len();
+    for (k, &f) in chunks.remainder().iter().enumerate() {
+        bits |= u64::from(f) << (done + k);
+    }
+    bits
 }
 
 /// The dendritic stack of one core during one update (depth checked at load
@@ -341,18 +367,22 @@ impl OverflowLog {
     }
 }
 
-/// The synapses spikes reached for one step, waiting to be added in: a
-/// list of one as its synapse, a longer one as where it is in the store
-/// (read once, when it is added in, rather than copied here first).
+/// The synapses spikes reached for one step, waiting to be added in: the
+/// lists longer than one as where they are in the store (read once, when
+/// they are added in, rather than copied here first). A list of one is
+/// added in when its spike arrives; only its counts wait here.
 #[derive(Debug, Clone, Default)]
 struct Queued {
-    singles: Vec<SynapseEntry>,
     lists: Vec<SynapseList>,
+    /// Lists of one already added in for the step, and how many of them
+    /// had a delay.
+    singles: u32,
+    delayed_singles: u32,
 }
 
 /// A core's dendritic accumulators (§1 steps 1–2): one ring slot per step
 /// of delay, each holding every compartment's summed input, and the
-/// synapses queued for the next two steps.
+/// synapse lists queued for the next two steps.
 #[derive(Debug, Clone)]
 pub struct Dendrites {
     /// Slot-major: slot k holds compartments k·n … k·n + n − 1.
@@ -368,14 +398,7 @@ impl Dendrites {
     pub fn bytes(&self) -> usize {
         std::mem::size_of::<Self>()
             + self.q.capacity() * 4
-            + self
-                .queued
-                .iter()
-                .map(|q| {
-                    q.singles.capacity() * std::mem::size_of::<SynapseEntry>()
-                        + q.lists.capacity() * std::mem::size_of::<SynapseList>()
-                })
-                .sum::<usize>()
+            + self.queued.iter().map(|q| q.lists.capacity() * std::mem::size_of::<SynapseList>()).sum::<usize>()
     }
 
     /// Empty accumulators for `img`'s core.
@@ -394,10 +417,20 @@ impl Dendrites {
         }
     }
 
-    /// [`Dendrites::queue`] for a route known to hold its one synapse.
+    /// [`Dendrites::queue`] for a route known to hold its one synapse: it
+    /// is added into the slot of step s + delay at once. That slot is
+    /// free: every spike reaches its core after the core's update of the
+    /// step before `s`. (Queueing it instead cost a store that missed the
+    /// cache for every synapse, since the update streams the queues out.)
     #[inline(always)]
     pub fn queue_one(&mut self, syn: SynapseEntry, s: u32) {
-        self.queued[s as usize & 1].singles.push(syn);
+        let delay = syn.delay();
+        let slot = (s as usize + delay) & self.ring_mask;
+        let q = &mut self.q[slot * self.n + syn.target()];
+        *q = q.wrapping_add(syn.weight());
+        let queued = &mut self.queued[s as usize & 1];
+        queued.singles += 1;
+        queued.delayed_singles += u32::from(delay != 0);
     }
 
     /// A spike reaches the input axon whose synapses are `list` in step `s`.
@@ -441,8 +474,9 @@ impl Dendrites {
                 *q = q.wrapping_add(syn.weight());
             })
         };
-        let counts = ((queued.singles.len() + queued.lists.len()) as u32, synapses, delayed);
-        queued.singles.clear();
+        let counts = (queued.singles + queued.lists.len() as u32, synapses, delayed + queued.delayed_singles);
+        queued.singles = 0;
+        queued.delayed_singles = 0;
         queued.lists.clear();
         counts
     }
@@ -454,8 +488,7 @@ impl Queued {
     /// how many there were.
     #[inline(always)]
     fn for_each(&self, store: &[SynapseEntry], mut add: impl FnMut(SynapseEntry)) -> u32 {
-        self.singles.iter().for_each(|&syn| add(syn));
-        let mut synapses = self.singles.len() as u32;
+        let mut synapses = self.singles;
         for (i, l) in self.lists.iter().enumerate() {
             if let Some(ahead) = self.lists.get(i + LIST_AHEAD) {
                 ahead.prefetch(store);
@@ -469,7 +502,7 @@ impl Queued {
 }
 
 /// How many lists on [`Dendrites::deliver`] fetches the next list.
-const LIST_AHEAD: usize = 8;
+const LIST_AHEAD: usize = 16;
 
 /// A core's mutable state: struct of arrays, plus the scratch the step uses.
 #[derive(Debug, Clone)]
@@ -712,24 +745,14 @@ impl CoreState {
             for (k, x) in wraps.iter_mut().zip(w) {
                 *k += x;
             }
-            // About 5 % spike: skip eight silent compartments at a time.
-            let flags = &self.spiked[a..b];
-            let mut chunks = flags.chunks_exact(8);
-            let mut base = a;
-            for chunk in &mut chunks {
-                // Flags are 0 or 1: compartment base + k spiked when bit 8k
-                // is set, so the set bits are visited without a branch per
-                // flag (a branch per flag mispredicts at 5 % spiking).
-                let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+            // About 5 % spike: visit the set flags of 64 compartments at a
+            // time by their bits, a branch per spike and per 64 rather than
+            // per compartment or per eight (either mispredicts at 5 %).
+            for (k, block) in self.spiked[a..b].chunks(64).enumerate() {
+                let mut bits = spike_bits(block);
                 while bits != 0 {
-                    spike(base + bits.trailing_zeros() as usize / 8);
+                    spike(a + 64 * k + bits.trailing_zeros() as usize);
                     bits &= bits - 1;
-                }
-                base += 8;
-            }
-            for (k, &f) in chunks.remainder().iter().enumerate() {
-                if f != 0 {
-                    spike(base + k);
                 }
             }
         }
@@ -744,5 +767,20 @@ impl CoreState {
             v_clips_high: wraps[3] as u64,
             v_clips_low: wraps[4] as u64,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spike_bits;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The multiply trick gives exactly one bit per set flag, at its place.
+        #[test]
+        fn spike_bits_are_the_flags(flags in proptest::collection::vec(0u8..=1, 0..=64)) {
+            let want = flags.iter().enumerate().fold(0u64, |b, (k, &f)| b | u64::from(f) << k);
+            prop_assert_eq!(spike_bits(&flags), want);
+        }
     }
 }
