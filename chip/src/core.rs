@@ -412,18 +412,19 @@ impl Dendrites {
     #[inline(always)]
     pub fn queue(&mut self, r: Route, s: u32) {
         match r.single() {
-            Some(syn) => self.queue_one(syn, s),
+            Some(syn) => self.add_one(syn, s),
             None => self.queue_list(r.list(), s),
         }
     }
 
     /// [`Dendrites::queue`] for a route known to hold its one synapse: it
-    /// is added into the slot of step s + delay at once. That slot is
-    /// free: every spike reaches its core after the core's update of the
-    /// step before `s`. (Queueing it instead cost a store that missed the
-    /// cache for every synapse, since the update streams the queues out.)
+    /// is added into the slot of step s + delay at once, and only counted
+    /// for step `s`. That slot is free: every spike reaches its core after
+    /// the core's update of the step before `s`. (Queueing it instead cost
+    /// a store that missed the cache for every synapse, since the update
+    /// streams the queues out.)
     #[inline(always)]
-    pub fn queue_one(&mut self, syn: SynapseEntry, s: u32) {
+    pub fn add_one(&mut self, syn: SynapseEntry, s: u32) {
         let delay = syn.delay();
         let slot = (s as usize + delay) & self.ring_mask;
         let q = &mut self.q[slot * self.n + syn.target()];
@@ -474,7 +475,8 @@ impl Dendrites {
                 *q = q.wrapping_add(syn.weight());
             })
         };
-        let counts = (queued.singles + queued.lists.len() as u32, synapses, delayed + queued.delayed_singles);
+        let counts =
+            (queued.singles + queued.lists.len() as u32, queued.singles + synapses, queued.delayed_singles + delayed);
         queued.singles = 0;
         queued.delayed_singles = 0;
         queued.lists.clear();
@@ -483,12 +485,12 @@ impl Dendrites {
 }
 
 impl Queued {
-    /// Calls `add` on every queued synapse, reading the lists from `store`
-    /// (each fetched a few lists ahead: they lie anywhere in it); returns
-    /// how many there were.
+    /// Calls `add` on every synapse of the queued lists, reading them from
+    /// `store` (each fetched a few lists ahead: they lie anywhere in it);
+    /// returns how many there were.
     #[inline(always)]
     fn for_each(&self, store: &[SynapseEntry], mut add: impl FnMut(SynapseEntry)) -> u32 {
-        let mut synapses = self.singles;
+        let mut synapses = 0;
         for (i, l) in self.lists.iter().enumerate() {
             if let Some(ahead) = self.lists.get(i + LIST_AHEAD) {
                 ahead.prefetch(store);

@@ -41,7 +41,7 @@ impl Mailbox {
     /// its first core) and empties the box.
     fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, t: u32) {
         for &(core, syn) in &self.singles {
-            dendrites[core as usize - first].queue_one(syn, t);
+            dendrites[core as usize - first].add_one(syn, t);
         }
         for r in &self.routes {
             dendrites[r.core() - first].queue_list(r.list(), t);
