@@ -222,24 +222,26 @@ impl SnipCtx<'_> {
     /// Reads and clears a compartment's spike counter, as nengo's I/O SNIP does.
     pub fn take_spike_count(&mut self, cx: CxAddr) -> Result<u32, SnipError> {
         let slot = self.locate(cx)?;
-        let mut count = 0;
-        self.take_spike_counts_at(&[slot], |n| count = n);
-        Ok(count)
+        let mut count = [0];
+        self.take_spike_counts_at(&[slot], &mut count);
+        Ok(count[0])
     }
 
     /// [`SnipCtx::take_spike_count`] of each of `slots` (compartments
-    /// [`SnipCtx::locate`]d on this chip before), in order, into `each`;
-    /// a run of slots on one core finds the core once.
-    fn take_spike_counts_at(&mut self, slots: &[(usize, usize)], mut each: impl FnMut(u32)) {
+    /// [`SnipCtx::locate`]d on this chip before) into the same place of
+    /// `out`; a run of slots on one core finds the core once.
+    fn take_spike_counts_at(&mut self, slots: &[(usize, usize)], out: &mut [u32]) {
+        debug_assert_eq!(slots.len(), out.len());
         self.counts.api_calls += slots.len() as u32;
+        let mut out = out.iter_mut();
         for run in slots.chunk_by(|a, b| a.0 == b.0) {
             let c = run[0].0;
             if let Some(d) = self.dist.as_mut().filter(|d| !d.owns(c)) {
                 d.ops.extend(run.iter().flat_map(|&(_, i)| [crate::distributed::op::COUNT, c as u32, i as u32, 0]));
             }
             let counts = &mut self.states.state_mut(c).spike_count;
-            for &(_, i) in run {
-                each(std::mem::take(&mut counts[i]));
+            for (&(_, i), o) in run.iter().zip(&mut out) {
+                *o = std::mem::take(&mut counts[i]);
             }
         }
     }
@@ -496,7 +498,8 @@ impl Snip for IoSnip {
                 let out = &mut self.report;
                 out.clear();
                 out.extend([seq, ctx.time_step(), probes.len() as u32]);
-                ctx.take_spike_counts_at(probes, |n| out.push(n));
+                out.resize(3 + probes.len(), 0);
+                ctx.take_spike_counts_at(probes, &mut out[3..]);
                 ctx.write_channel(Self::SPIKE_CHANNEL, out)?;
             }
         }
