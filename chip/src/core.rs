@@ -13,7 +13,7 @@
 use crate::arith::{bias_value, decay_trunc0, decay_trunc0_24, wrap_signed};
 use crate::image::{CoreImage, Image};
 use crate::mesh::Hops;
-use crate::routing::{self, CoreRoutes, Route, SynapseEntry, SynapseList};
+use crate::routing::{self, AccRegion, CoreRoutes, Route, Single, SynapseEntry, SynapseList, BLOCK};
 use crate::spec::MAX_COMPARTMENTS;
 use crate::spec::{DECAY_ONE, DECAY_U_OFFSET, DECAY_V_OFFSET, Q_BITS, STACK_DEPTH, U_BITS, VTH_SHIFT};
 use crate::table::Table;
@@ -29,14 +29,6 @@ struct TreeCfg {
     pops: u8,
     push: StackOut,
     threshold: ThresholdBehavior,
-}
-
-/// Accumulator slots the emulator keeps per compartment: the smallest power
-/// of two above the longest delay in use. Slots past it are never written or
-/// read, so results equal those of the core's full `delay_slots`.
-fn ring_len(img: &CoreImage) -> usize {
-    let max_delay = img.input_axons.iter().flat_map(|a| &a.synapses).map(|s| s.delay.get()).max().unwrap_or(0);
-    (max_delay as usize + 1).next_power_of_two()
 }
 
 /// The dynamics one (compartment profile, threshold profile) pair gives.
@@ -273,6 +265,10 @@ pub struct Board {
     pub synapses: Table<SynapseEntry>,
     /// Every core's routes, in send order (see `routing`).
     pub routes: Table<Route>,
+    /// Per core, where its accumulators are in the flat space.
+    pub regions: Vec<AccRegion>,
+    /// Per block of the flat space, its core.
+    pub block_core: Vec<u32>,
 }
 
 impl Board {
@@ -294,7 +290,7 @@ impl Board {
                 }
             }
         }
-        bytes + self.routes.bytes()
+        bytes + self.routes.bytes() + self.regions.capacity() * 16 + self.block_core.capacity() * 4
     }
 
     /// Bytes of the synapse store.
@@ -302,12 +298,19 @@ impl Board {
         self.synapses.bytes()
     }
 
-    /// Expands a validated image.
-    pub fn new(image: &Image, core_index: impl Fn(CoreAddr) -> u32) -> Self {
-        let routing = routing::build(image, core_index);
+    /// Expands a validated image whose accumulators are laid out as
+    /// `regions` ([`routing::layout`]).
+    pub fn new(image: &Image, regions: Vec<AccRegion>, core_index: impl Fn(CoreAddr) -> u32) -> Self {
+        let routing = routing::build(image, regions, core_index);
         let mut shared = SharedDynamics::new();
         let cores = image.cores.iter().zip(routing.cores).map(|(c, r)| CoreConfig::new(c, r, &mut shared)).collect();
-        Board { cores, synapses: routing.store.into(), routes: routing.routes.into() }
+        Board {
+            cores,
+            synapses: routing.store.into(),
+            routes: routing.routes.into(),
+            regions: routing.regions,
+            block_core: routing.block_core,
+        }
     }
 }
 
@@ -367,140 +370,185 @@ impl OverflowLog {
     }
 }
 
-/// The synapses spikes reached for one step, waiting to be added in: the
-/// lists longer than one as where they are in the store (read once, when
-/// they are added in, rather than copied here first). A list of one is
-/// added in when its spike arrives; only its counts wait here.
+/// One shard's dendritic accumulators (§1 steps 1–2): the part of the
+/// board's flat accumulator space that its cores' regions cover (see
+/// [`AccRegion`]), and per block of it the singles added in since its
+/// core last updated. A single synapse is added in when its spike is sent
+/// (`add_single`), at an entry its route holds, so sending reads nothing
+/// but the route; only its counts wait here, by block, until the update.
 #[derive(Debug, Clone, Default)]
-struct Queued {
-    lists: Vec<SynapseList>,
-    /// Lists of one already added in for the step, and how many of them
-    /// had a delay.
-    singles: u32,
-    delayed_singles: u32,
+pub struct Accumulators {
+    /// First entry of the flat space held.
+    start: u32,
+    q: Vec<i32>,
+    /// Per block: singles (low 32 bits) and delayed singles (high 32 bits).
+    counts: Vec<u64>,
 }
 
-/// A core's dendritic accumulators (§1 steps 1–2): one ring slot per step
-/// of delay, each holding every compartment's summed input, and the
-/// synapse lists queued for the next two steps.
+impl Accumulators {
+    /// Zero accumulators for `regions`, consecutive cores' regions.
+    pub fn new(regions: &[AccRegion]) -> Self {
+        let start = regions.first().map_or(0, |r| r.base);
+        let len = regions.iter().map(AccRegion::len).sum::<usize>();
+        let q = vec![0; len];
+        Accumulators { start, q, counts: vec![0; len / BLOCK as usize] }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<Self>() + self.q.capacity() * 4 + self.counts.capacity() * 8
+    }
+
+    /// Adds `s` in for input of step `step`, if its core is one of these;
+    /// says whether it was. Every spike reaches its core after the core's
+    /// update of the step before `step`, so the slot is free.
+    #[inline(always)]
+    pub fn add_single(&mut self, s: Single, step: u32) -> bool {
+        let local = s.at().wrapping_sub(self.start) as usize;
+        if local >= self.q.len() {
+            return false;
+        }
+        let block = &mut self.counts[local / BLOCK as usize];
+        // A core's later slots follow its slot 0 inside its region. A core
+        // of one slot has no delays: most cores, so they skip the slot's
+        // arithmetic.
+        let at = if s.ringed() {
+            *block += 1 | u64::from(s.delay() != 0) << 32;
+            local + s.slot_offset(step)
+        } else {
+            *block += 1;
+            local
+        };
+        let q = &mut self.q[at];
+        *q = q.wrapping_add(s.weight());
+        true
+    }
+
+    /// Appends `other`, the accumulators of the cores right after these.
+    pub fn append(&mut self, mut other: Accumulators) {
+        if self.q.is_empty() {
+            *self = other;
+            return;
+        }
+        self.q.append(&mut other.q);
+        self.counts.append(&mut other.counts);
+    }
+
+    /// Splits off the accumulators from `region`'s core on.
+    pub fn split_off(&mut self, region: &AccRegion) -> Accumulators {
+        let at = (region.base - self.start) as usize;
+        Accumulators { start: region.base, q: self.q.split_off(at), counts: self.counts.split_off(at / BLOCK as usize) }
+    }
+}
+
+/// The synapse lists spikes reached for one step, waiting to be added in,
+/// as where they are in the store (read once, when they are added in,
+/// rather than copied here first).
+type Queued = Vec<SynapseList>;
+
+/// A core's share of its shard's [`Accumulators`]: where its region is,
+/// and the synapse lists queued for the next two steps.
 #[derive(Debug, Clone)]
 pub struct Dendrites {
-    /// Slot-major: slot k holds compartments k·n … k·n + n − 1.
-    q: Vec<i32>,
-    n: usize,
-    ring_mask: usize,
+    region: AccRegion,
     /// Indexed by step parity: input for step s waits in `queued[s & 1]`.
     queued: [Queued; 2],
 }
 
 impl Dendrites {
-    /// Bytes held (accumulators and queues at their current capacity).
+    /// Bytes held (the queues at their current capacity).
     pub fn bytes(&self) -> usize {
         std::mem::size_of::<Self>()
-            + self.q.capacity() * 4
-            + self.queued.iter().map(|q| q.lists.capacity() * std::mem::size_of::<SynapseList>()).sum::<usize>()
+            + self.queued.iter().map(|q| q.capacity() * std::mem::size_of::<SynapseList>()).sum::<usize>()
     }
 
-    /// Empty accumulators for `img`'s core.
-    pub fn new(img: &CoreImage) -> Self {
-        let (n, ring) = (img.compartments.len(), ring_len(img));
-        Dendrites { q: vec![0; n * ring], n, ring_mask: ring - 1, queued: Default::default() }
+    /// Where the core's accumulators are.
+    pub fn region(&self) -> &AccRegion {
+        &self.region
     }
 
-    /// A spike reaches an input axon of this core by route `r` in step `s`
-    /// (now or the next step).
-    #[inline(always)]
-    pub fn queue(&mut self, r: Route, s: u32) {
-        match r.single() {
-            Some(syn) => self.add_one(syn, s),
-            None => self.queue_list(r.list(), s),
-        }
-    }
-
-    /// [`Dendrites::queue`] for a route known to hold its one synapse: it
-    /// is added into the slot of step s + delay at once, and only counted
-    /// for step `s`. That slot is free: every spike reaches its core after
-    /// the core's update of the step before `s`. (Queueing it instead cost
-    /// a store that missed the cache for every synapse, since the update
-    /// streams the queues out.)
-    #[inline(always)]
-    pub fn add_one(&mut self, syn: SynapseEntry, s: u32) {
-        let delay = syn.delay();
-        let slot = (s as usize + delay) & self.ring_mask;
-        let q = &mut self.q[slot * self.n + syn.target()];
-        *q = q.wrapping_add(syn.weight());
-        let queued = &mut self.queued[s as usize & 1];
-        queued.singles += 1;
-        queued.delayed_singles += u32::from(delay != 0);
+    /// Empty queues for the core whose accumulators are `region`.
+    pub fn new(region: AccRegion) -> Self {
+        Dendrites { region, queued: Default::default() }
     }
 
     /// A spike reaches the input axon whose synapses are `list` in step `s`.
     #[inline(always)]
     pub fn queue_list(&mut self, list: SynapseList, s: u32) {
-        self.queued[s as usize & 1].lists.push(list);
+        self.queued[s as usize & 1].push(list);
     }
 
     /// Starts fetching what [`Dendrites::deliver`] for step `t` will read
-    /// first: this step's accumulators (they left the cache while the
-    /// other cores updated) and the first queued lists.
-    pub fn prefetch(&self, t: u32, store: &[SynapseEntry]) {
-        let row = (t as usize & self.ring_mask) * self.n;
-        for line in self.q[row..row + self.n].chunks(16) {
+    /// first: this step's accumulators in `acc` (they left the cache while
+    /// the other cores updated) and the first queued lists.
+    pub fn prefetch(&self, acc: &Accumulators, t: u32, store: &[SynapseEntry]) {
+        let row = self.row(acc, t);
+        for line in acc.q[row].chunks(16) {
             crate::shard::prefetch(line.as_ptr());
         }
-        for l in self.queued[t as usize & 1].lists.iter().take(LIST_AHEAD) {
+        for l in self.queued[t as usize & 1].iter().take(LIST_AHEAD) {
             l.prefetch(store);
         }
     }
 
-    /// §1 step 2 for step `t`: every queued synapse adds into the slot of
-    /// step t + delay. Returns (axons, synapses, delayed synapses).
-    fn deliver(&mut self, t: u32, store: &[SynapseEntry]) -> (u32, u32, u32) {
+    /// Where in `acc` the input of step `t` is.
+    fn row(&self, acc: &Accumulators, t: u32) -> std::ops::Range<usize> {
+        let r = &self.region;
+        let start = r.span(acc.start).start + (t & (r.ring - 1)) as usize * r.stride as usize;
+        start..start + r.n as usize
+    }
+
+    /// §1 step 2 for step `t`: every queued synapse adds into `acc`'s slot
+    /// of step t + delay, and the singles added in already are counted.
+    /// Returns (axons, synapses, delayed synapses).
+    fn deliver(&mut self, acc: &mut Accumulators, t: u32, store: &[SynapseEntry]) -> (u32, u32, u32) {
+        let (mut singles, mut delayed_singles) = (0u32, 0u32);
+        for c in &mut acc.counts[self.region.blocks(acc.start)] {
+            singles += *c as u32;
+            delayed_singles += (*c >> 32) as u32;
+            *c = 0;
+        }
         let queued = &mut self.queued[t as usize & 1];
-        let (n, mask) = (self.n, self.ring_mask);
+        let r = &self.region;
+        let q = &mut acc.q[r.span(acc.start)];
+        let (n, mask) = (r.stride as usize, r.ring as usize - 1);
         let mut delayed = 0u32;
         let synapses = if mask == 0 {
             // No delays on this core: one slot.
-            let q = &mut self.q[..n];
-            queued.for_each(store, |syn| {
+            let q = &mut q[..n];
+            for_each(queued, store, |syn| {
                 let q = &mut q[syn.target()];
                 *q = q.wrapping_add(syn.weight());
             })
         } else {
-            let q = &mut self.q;
-            queued.for_each(store, |syn| {
+            for_each(queued, store, |syn| {
                 delayed += u32::from(syn.delay() != 0);
                 let slot = (t as usize + syn.delay()) & mask;
                 let q = &mut q[slot * n + syn.target()];
                 *q = q.wrapping_add(syn.weight());
             })
         };
-        let counts =
-            (queued.singles + queued.lists.len() as u32, queued.singles + synapses, queued.delayed_singles + delayed);
-        queued.singles = 0;
-        queued.delayed_singles = 0;
-        queued.lists.clear();
+        let counts = (singles + queued.len() as u32, singles + synapses, delayed_singles + delayed);
+        queued.clear();
         counts
     }
 }
 
-impl Queued {
-    /// Calls `add` on every synapse of the queued lists, reading them from
-    /// `store` (each fetched a few lists ahead: they lie anywhere in it);
-    /// returns how many there were.
-    #[inline(always)]
-    fn for_each(&self, store: &[SynapseEntry], mut add: impl FnMut(SynapseEntry)) -> u32 {
-        let mut synapses = 0;
-        for (i, l) in self.lists.iter().enumerate() {
-            if let Some(ahead) = self.lists.get(i + LIST_AHEAD) {
-                ahead.prefetch(store);
-            }
-            let syns = l.synapses(store);
-            synapses += syns.len() as u32;
-            syns.iter().for_each(|&syn| add(syn));
+/// Calls `add` on every synapse of the `lists`, reading them from `store`
+/// (each fetched a few lists ahead: they lie anywhere in it); returns how
+/// many there were.
+#[inline(always)]
+fn for_each(lists: &[SynapseList], store: &[SynapseEntry], mut add: impl FnMut(SynapseEntry)) -> u32 {
+    let mut synapses = 0;
+    for (i, l) in lists.iter().enumerate() {
+        if let Some(ahead) = lists.get(i + LIST_AHEAD) {
+            ahead.prefetch(store);
         }
-        synapses
+        let syns = l.synapses(store);
+        synapses += syns.len() as u32;
+        syns.iter().for_each(|&syn| add(syn));
     }
+    synapses
 }
 
 /// How many lists on [`Dendrites::deliver`] fetches the next list.
@@ -665,19 +713,28 @@ impl CoreState {
     /// Runs the update half of step `t`'s spiking phase on this core: the
     /// host's spikes arrive, every compartment updates, and `fired` lists
     /// the compartments that spiked. Their spikes are the caller's to send
-    /// (see `shard`); this core's own input for the step must be in `dend`.
-    pub fn spiking_phase(&mut self, cfg: &CoreConfig, store: &[SynapseEntry], dend: &mut Dendrites, t: u32) {
+    /// (see `shard`); this core's own input for the step must be in `dend`
+    /// and `acc`, its shard's accumulators.
+    pub fn spiking_phase(
+        &mut self,
+        cfg: &CoreConfig,
+        store: &[SynapseEntry],
+        dend: &mut Dendrites,
+        acc: &mut Accumulators,
+        t: u32,
+    ) {
         self.counts = CoreCounts::default();
         self.fired.clear();
         for &axon in &self.inbox {
             dend.queue_list(cfg.routes.axons[axon as usize], t);
         }
         self.inbox.clear();
-        let (axons, syn_ops, delayed) = dend.deliver(t, store);
+        let (axons, syn_ops, delayed) = dend.deliver(acc, t, store);
         self.counts.axons_in = axons;
         self.counts.syn_ops = syn_ops;
         self.counts.delayed_syn_ops = delayed;
-        self.update(cfg, dend, t);
+        let row = dend.row(acc, t);
+        self.update(cfg, &mut acc.q[row]);
     }
 
     /// What the core did in the last step; `cfg` is its configuration on
@@ -689,7 +746,7 @@ impl CoreState {
         for &cx in &self.fired {
             for r in cfg.routes.out(cx as usize, &board.routes) {
                 msgs += 1;
-                hops.add(crate::mesh::hops(cfg.addr, board.cores[r.core()].addr));
+                hops.add(crate::mesh::hops(cfg.addr, board.cores[r.core(&board.block_core)].addr));
             }
         }
         CoreCounts {
@@ -712,11 +769,10 @@ impl CoreState {
     /// trees go through the vectorized [`plain_kernel`] and a scan for the
     /// few that spiked; runs inside trees go through [`tree_run`], which
     /// carries the dendritic stack (plain compartments never touch it).
-    fn update(&mut self, cfg: &CoreConfig, dend: &mut Dendrites, t: u32) {
+    /// `q` is the core's input for the step.
+    fn update(&mut self, cfg: &CoreConfig, q: &mut [i32]) {
         let n = cfg.n_cx;
-        let row = (t as usize & dend.ring_mask) * n;
         self.spiked.resize(n, 0);
-        let q = &mut dend.q[row..row + n];
         let (count, fired) = (&mut self.spike_count[..n], &mut self.fired);
         let mut spike = |cx: usize| {
             count[cx] = count[cx].wrapping_add(1);

@@ -185,8 +185,15 @@ impl Chip {
         image.validate()?;
         let core_table = CoreTable::new(image);
         let lookup = |a: CoreAddr| core_table.core(a).expect("validate() checked every target core") as u32;
-        let board = Arc::new(Board::new(image, lookup));
-        let cores = Cores::new(image);
+        let regions = crate::routing::layout(image).ok_or_else(|| ImageError::Invalid {
+            element: format!("image '{}'", image.name),
+            rule: format!(
+                "its cores' dendritic accumulators (compartments × delay slots) pass the emulator's {} entries",
+                crate::routing::MAX_ACC_ENTRIES
+            ),
+        })?;
+        let board = Arc::new(Board::new(image, regions, lookup));
+        let cores = Cores::new(image, &board);
         let channels = Channels::new(&image.channels);
         registry.check(image)?;
         let snips = image
@@ -456,9 +463,7 @@ impl Chip {
         d.exchanged_words = sent;
         for r in 0..n {
             if r != rank {
-                shard
-                    .unpack_mail(r, &d.recv[r], &self.board.synapses)
-                    .expect("the ranks of one run exchange well-formed mail");
+                shard.unpack_mail(r, &d.recv[r], &self.board).expect("the ranks of one run exchange well-formed mail");
             }
         }
     }

@@ -10,13 +10,13 @@
 //! cores are split. The barrier moves mailboxes, not spikes: no copies, and
 //! no allocation once the mailboxes have grown to the traffic.
 
-use crate::core::{Board, CoreConfig, CoreState, Dendrites};
+use crate::core::{Accumulators, Board, CoreConfig, CoreState, Dendrites};
 use crate::image::Image;
-use crate::routing::{Route, SynapseEntry};
+use crate::routing::{Route, Single, BLOCK};
 
-/// Spikes from one shard to another in one step: routes that hold their
-/// one synapse apart from those to longer lists, so that delivering either
-/// kind is a loop without a branch per spike.
+/// Spikes from one shard to another in one step: single synapses apart
+/// from routes to longer lists, so that delivering either kind is a loop
+/// without a branch per spike.
 ///
 /// Aligned to two cache lines so that no two threads' boxes, nor a box and
 /// another thread's data, share a line: the sender writes a box's length
@@ -24,63 +24,59 @@ use crate::routing::{Route, SynapseEntry};
 #[derive(Debug, Default)]
 #[repr(align(128))]
 struct Mailbox {
-    singles: Vec<(u32, SynapseEntry)>,
-    routes: Vec<Route>,
+    singles: Vec<Single>,
+    lists: Vec<Route>,
 }
 
 impl Mailbox {
-    #[inline(always)]
-    fn post(&mut self, r: Route) {
-        match r.single() {
-            Some(syn) => self.singles.push((r.core() as u32, syn)),
-            None => self.routes.push(r),
-        }
-    }
-
-    /// Queues everything for step `t` on the receiver's cores (`first` is
+    /// Adds everything in for step `t` on the receiver's cores (`first` is
     /// its first core) and empties the box.
-    fn deliver(&mut self, dendrites: &mut [Dendrites], first: usize, t: u32) {
-        for &(core, syn) in &self.singles {
-            dendrites[core as usize - first].add_one(syn, t);
+    fn deliver(&mut self, dendrites: &mut [Dendrites], acc: &mut Accumulators, first: usize, t: u32) {
+        for &s in &self.singles {
+            let ours = acc.add_single(s, t);
+            debug_assert!(ours, "mail reaches the shard that holds its core");
         }
-        for r in &self.routes {
-            dendrites[r.core() - first].queue_list(r.list(), t);
+        for r in &self.lists {
+            let (core, list) = r.list();
+            dendrites[core - first].queue_list(list, t);
         }
         self.singles.clear();
-        self.routes.clear();
+        self.lists.clear();
     }
 
-    /// Appends the box as words (the single-synapse count and each as
-    /// core and synapse, then the route count and each route's two words)
-    /// and empties it.
+    /// Appends the box as words (the single count and each single as its
+    /// route's two words, then the same for the lists) and empties it.
     fn pack(&mut self, out: &mut Vec<u32>) {
         out.push(self.singles.len() as u32);
-        out.extend(self.singles.iter().flat_map(|(core, s)| [*core, s.to_word()]));
-        out.push(self.routes.len() as u32);
-        out.extend(self.routes.iter().flat_map(|r| r.to_words()));
+        out.extend(self.singles.iter().flat_map(|&s| Route::from(s).to_words()));
+        out.push(self.lists.len() as u32);
+        out.extend(self.lists.iter().flat_map(|r| r.to_words()));
         self.singles.clear();
-        self.routes.clear();
+        self.lists.clear();
     }
 
     /// Fills the box from [`Mailbox::pack`]'s words; `None` if they are
-    /// malformed or name a core of another shard (`cores` are the shard's).
-    fn unpack(&mut self, words: &[u32], cores: std::ops::Range<usize>, store: &[SynapseEntry]) -> Option<()> {
+    /// malformed or reach a core of another shard (`cores` are the shard's).
+    fn unpack(&mut self, words: &[u32], cores: std::ops::Range<usize>, board: &Board) -> Option<()> {
+        let route = |w: &[u32]| {
+            let (regions, block_core, store) = (&board.regions, &board.block_core, &board.synapses[..]);
+            Route::from_words([w[0], w[1]], cores.clone(), regions, block_core, store)
+        };
         let n = *words.first()? as usize;
         let singles = words.get(1..1 + 2 * n)?;
         let rest = &words[1 + 2 * n..];
         let m = *rest.first()? as usize;
-        let routes = rest.get(1..)?;
-        if routes.len() != 2 * m {
+        let lists = rest.get(1..)?;
+        if lists.len() != 2 * m {
             return None;
         }
         for w in singles.chunks_exact(2) {
-            cores.contains(&(w[0] as usize)).then_some(())?;
-            self.singles.push((w[0], SynapseEntry::from_word(w[1])));
+            self.singles.push(route(w)?.single()?);
         }
-        for w in routes.chunks_exact(2) {
-            let r = Route::from_words([w[0], w[1]], cores.end, store)?;
-            cores.contains(&r.core()).then_some(())?;
-            self.routes.push(r);
+        for w in lists.chunks_exact(2) {
+            let r = route(w)?;
+            r.single().is_none().then_some(())?;
+            self.lists.push(r);
         }
         Some(())
     }
@@ -95,6 +91,7 @@ pub struct Shard {
     first: usize,
     states: Vec<CoreState>,
     dendrites: Vec<Dendrites>,
+    acc: Accumulators,
     /// Spikes this step sent to each shard (empty for this one).
     outgoing: Vec<Mailbox>,
     /// Spikes each shard sent here last step, delivered at this step's start.
@@ -112,9 +109,9 @@ impl Shard {
 
     /// Takes shard `from`'s mail from its packed words, for delivery at the
     /// start of the next step; `None` if the words are malformed.
-    pub fn unpack_mail(&mut self, from: usize, words: &[u32], store: &[SynapseEntry]) -> Option<()> {
+    pub fn unpack_mail(&mut self, from: usize, words: &[u32], board: &Board) -> Option<()> {
         let cores = self.first..self.first + self.states.len();
-        self.incoming[from].unpack(words, cores, store)
+        self.incoming[from].unpack(words, cores, board)
     }
 
     /// Runs the spiking phase of step `t` on this shard's cores; `owner`
@@ -122,16 +119,16 @@ impl Shard {
     pub fn spiking_phase(&mut self, board: &Board, owner: &[u16], t: u32) {
         let (first, store) = (self.first, &board.synapses[..]);
         for mail in &mut self.incoming {
-            mail.deliver(&mut self.dendrites, first, t);
+            mail.deliver(&mut self.dendrites, &mut self.acc, first, t);
         }
         self.sends.clear();
         for (local, st) in self.states.iter_mut().enumerate() {
             let cfg = &board.cores[first + local];
             // The next core's input arrives while this one updates.
             if let Some(next) = self.dendrites.get(local + 1) {
-                next.prefetch(t, store);
+                next.prefetch(&self.acc, t, store);
             }
-            st.spiking_phase(cfg, store, &mut self.dendrites[local], t);
+            st.spiking_phase(cfg, store, &mut self.dendrites[local], &mut self.acc, t);
             self.sends.extend(st.fired.iter().map(|&cx| (local as u32, cx as u32)));
         }
         // Every spike of the shard in one pass, so that the routes of
@@ -152,10 +149,22 @@ impl Shard {
                 prefetch(out.as_ptr_range().end);
             }
             for &r in routes(c).out(cx as usize, all) {
-                // Shards are runs of cores: one compare tells ours from theirs.
-                match self.dendrites.get_mut(r.core().wrapping_sub(first)) {
-                    Some(d) => d.queue(r, t + 1),
-                    None => self.outgoing[owner[r.core()] as usize].post(r),
+                match r.single() {
+                    // Its entry tells ours from theirs, with no lookup.
+                    Some(s) => {
+                        if !self.acc.add_single(s, t + 1) {
+                            let core = board.block_core[(s.at() / BLOCK) as usize] as usize;
+                            self.outgoing[owner[core] as usize].singles.push(s);
+                        }
+                    }
+                    None => {
+                        // Shards are runs of cores: one compare tells ours from theirs.
+                        let (core, list) = r.list();
+                        match self.dendrites.get_mut(core.wrapping_sub(first)) {
+                            Some(d) => d.queue_list(list, t + 1),
+                            None => self.outgoing[owner[core] as usize].lists.push(r),
+                        }
+                    }
                 }
             }
         }
@@ -188,12 +197,13 @@ pub struct Cores {
 }
 
 impl Cores {
-    /// Zero state for every core of `image`, in one shard.
-    pub fn new(image: &Image) -> Self {
+    /// Zero state for every core of `image`, expanded as `board`, in one shard.
+    pub fn new(image: &Image, board: &Board) -> Self {
         let shard = Shard {
             first: 0,
             states: image.cores.iter().map(CoreState::new).collect(),
-            dendrites: image.cores.iter().map(Dendrites::new).collect(),
+            dendrites: board.regions.iter().map(|&r| Dendrites::new(r)).collect(),
+            acc: Accumulators::new(&board.regions),
             outgoing: vec![Mailbox::default()],
             incoming: vec![Mailbox::default()],
             sends: Vec::new(),
@@ -223,20 +233,26 @@ impl Cores {
         for shard in &mut self.shards {
             let first = shard.first;
             for mail in &mut shard.incoming {
-                mail.deliver(&mut shard.dendrites, first, time + 1);
+                mail.deliver(&mut shard.dendrites, &mut shard.acc, first, time + 1);
             }
         }
-        let (mut states, mut dendrites) = (Vec::new(), Vec::new());
+        let (mut states, mut dendrites, mut acc) = (Vec::new(), Vec::new(), Accumulators::default());
         for shard in self.shards.drain(..) {
             states.extend(shard.states);
             dendrites.extend(shard.dendrites);
+            acc.append(shard.acc);
         }
         let k = bounds.len() - 1;
         for w in bounds.windows(2).rev() {
+            let tail = match dendrites.get(w[0]) {
+                Some(d) => acc.split_off(d.region()),
+                None => Accumulators::default(),
+            };
             self.shards.push(Shard {
                 first: w[0],
                 states: states.drain(w[0]..).collect(),
                 dendrites: dendrites.drain(w[0]..).collect(),
+                acc: tail,
                 outgoing: (0..k).map(|_| Mailbox::default()).collect(),
                 incoming: (0..k).map(|_| Mailbox::default()).collect(),
                 sends: Vec::new(),
@@ -294,14 +310,14 @@ impl Cores {
     /// Bytes of state: compartments, accumulators, queues and mail.
     pub fn bytes(&self) -> usize {
         let mail = |m: &Mailbox| {
-            m.routes.capacity() * std::mem::size_of::<Route>()
-                + m.singles.capacity() * std::mem::size_of::<(u32, SynapseEntry)>()
+            m.lists.capacity() * std::mem::size_of::<Route>() + m.singles.capacity() * std::mem::size_of::<Single>()
         };
         self.shards
             .iter()
             .map(|s| {
                 s.states.iter().map(CoreState::bytes).sum::<usize>()
                     + s.dendrites.iter().map(Dendrites::bytes).sum::<usize>()
+                    + s.acc.bytes()
                     + s.outgoing.iter().chain(&s.incoming).map(mail).sum::<usize>()
                     + s.sends.capacity() * 8
             })
