@@ -12,6 +12,7 @@ use crate::timing::{CoreTiming, CostTable, StepTiming};
 use crate::types::{AxonAddr, BiasExp, BiasMant, CoreAddr, CxAddr};
 use crate::workers::Workers;
 use std::sync::Arc;
+use std::time::Duration;
 
 /// Networks with fewer compartments than this step on one thread: below it,
 /// starting a thread costs more than it saves (measured with `chipemu bench`).
@@ -163,11 +164,29 @@ pub struct Chip {
     parallel_min_cx: usize,
     total_cx: usize,
     workers: Option<Workers>,
+    balance: Balance,
     mgmt: MgmtCounts,
     timing: Option<Timing>,
     /// Set when the board is split over ranks (see `distributed`).
     dist: Option<Dist>,
 }
+
+/// Each shard's spiking-phase time since its cores were last split, to
+/// move cores from a thread that runs slower to one that runs faster (on
+/// a shared machine, two CPUs' speeds can differ by half, and change).
+#[derive(Debug, Default)]
+struct Balance {
+    busy: Vec<Duration>,
+    steps: u32,
+    /// The window before, if it asked for a new split.
+    last: Option<Vec<Duration>>,
+}
+
+/// Steps and time of the first shard after which the split is judged:
+/// long enough to average a shared machine's noise, short enough to
+/// follow its changes.
+const BALANCE_STEPS: u32 = 64;
+const BALANCE_TIME: Duration = Duration::from_millis(20);
 
 /// The cost model while it is on: the table, the last step, the run so far.
 struct Timing {
@@ -220,6 +239,7 @@ impl Chip {
             parallel_min_cx: PARALLEL_MIN_CX,
             total_cx: image.cores.iter().map(|c| c.compartments.len()).sum(),
             workers: None,
+            balance: Balance::default(),
             mgmt: MgmtCounts::default(),
             timing: None,
             dist: None,
@@ -569,6 +589,7 @@ impl Chip {
         }
         self.threads = threads.max(1);
         self.workers = None;
+        self.balance = Balance::default();
         let parallel = self.total_cx >= self.parallel_min_cx;
         let shards = if parallel { self.threads.min(self.board.cores.len()) } else { 1 };
         self.cores.reshard(&self.board, shards, self.time);
@@ -667,6 +688,7 @@ impl Chip {
         self.phase_learning();
         self.phase_management(Phase::Mgmt)?;
         self.phase_barrier();
+        self.rebalance();
         if let Some(t) = &mut self.timing {
             let dist = self.dist.as_ref();
             let cores = self.board.cores.iter().zip(self.cores.states()).enumerate().map(|(k, (c, s))| match dist {
@@ -756,7 +778,49 @@ impl Chip {
         }
         let board = &self.board;
         let workers = self.workers.get_or_insert_with(|| Workers::new(Arc::clone(board), owner, shards.len()));
-        workers.spiking_phase(shards, t);
+        let b = &mut self.balance;
+        b.busy.resize(shards.len(), Duration::ZERO);
+        workers.spiking_phase(shards, t, &mut b.busy);
+        b.steps += 1;
+    }
+
+    /// After a step: once a window of steps is over, splits the cores anew
+    /// if the threads' speeds call for that in it and in the window before
+    /// (one slow window is as often a neighbour's burst as a slow CPU).
+    /// Results never depend on the split, so this changes only the time a
+    /// step takes.
+    fn rebalance(&mut self) {
+        let b = &mut self.balance;
+        if self.workers.is_none() || b.steps < BALANCE_STEPS || b.busy.first().is_none_or(|d| *d < BALANCE_TIME) {
+            return;
+        }
+        let cores: Vec<usize> = self.board.cores.iter().map(|c| c.n_cx).collect();
+        let bounds = self.cores.bounds();
+        let wanted = crate::shard::rebalanced(&cores, &bounds, &b.busy).is_some();
+        let busy = std::mem::take(&mut b.busy);
+        match b.last.take() {
+            // Both windows ask for it: split by their sum.
+            Some(last) if wanted => {
+                let both: Vec<Duration> = busy.iter().zip(&last).map(|(a, b)| *a + *b).collect();
+                self.rebalance_to(&both);
+                self.balance = Balance::default();
+            }
+            _ => self.balance = Balance { last: wanted.then_some(busy), ..Balance::default() },
+        }
+    }
+
+    /// Splits the cores for shards that took `busy` over the same steps.
+    fn rebalance_to(&mut self, busy: &[Duration]) -> bool {
+        let cores: Vec<usize> = self.board.cores.iter().map(|c| c.n_cx).collect();
+        let Some(bounds) = crate::shard::rebalanced(&cores, &self.cores.bounds(), busy) else {
+            return false;
+        };
+        self.cores.reshard_at(&bounds, self.time);
+        let (_, owner) = self.cores.shards_mut();
+        if let Some(w) = &mut self.workers {
+            w.set_owner(owner);
+        }
+        true
     }
 
     /// LRN: images carry no learning rules, so there is nothing to update.
@@ -1007,4 +1071,41 @@ fn overflow_words(o: &OverflowLog) -> [u32; 12] {
 fn overflow_from_words(w: [u32; 12]) -> OverflowLog {
     let at = |k: usize| w[2 * k] as u64 | (w[2 * k + 1] as u64) << 32;
     OverflowLog { q_wraps: at(0), u_wraps: at(1), u2_wraps: at(2), v_clips_high: at(3), v_clips_low: at(4) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Cores moved between threads mid-run, as a measured imbalance moves
+    /// them, change nothing: state after every step equals one thread's.
+    #[test]
+    fn rebalancing_keeps_results() {
+        let img = crate::networks::random(12_000, 5);
+        let run = |threads: usize, skew: bool| {
+            let mut chip = Chip::new(&img, &SnipRegistry::builtin()).unwrap();
+            chip.set_threads(threads);
+            let mut trace = Vec::new();
+            let mut moved = 0;
+            for k in 0..30u64 {
+                chip.step().unwrap();
+                if skew && k % 5 == 2 {
+                    // Pretend the first or the last thread ran three times slower.
+                    let mut busy = vec![Duration::from_millis(10); chip.cores.bounds().len() - 1];
+                    let i = if k % 10 == 2 { 0 } else { busy.len() - 1 };
+                    busy[i] *= 3;
+                    moved += usize::from(chip.rebalance_to(&busy));
+                }
+                trace
+                    .push(chip.compartments().map(|cx| (chip.u(cx).unwrap(), chip.v(cx).unwrap())).collect::<Vec<_>>());
+            }
+            (trace, moved)
+        };
+        let (one, _) = run(1, false);
+        for threads in [2, 3] {
+            let (trace, moved) = run(threads, true);
+            assert!(moved >= 4, "{threads} threads: the cores moved only {moved} times");
+            assert!(trace == one, "{threads} threads, rebalanced, differ from one");
+        }
+    }
 }

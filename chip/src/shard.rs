@@ -264,6 +264,16 @@ impl Cores {
         }
     }
 
+    /// Where each shard starts in the board's core list, then the core count.
+    pub fn bounds(&self) -> Vec<usize> {
+        self.shards.iter().map(|s| s.first).chain([self.owner.len()]).collect()
+    }
+
+    /// Compartments of each shard.
+    pub fn shard_compartments(&self) -> Vec<usize> {
+        self.shards.iter().map(|s| s.states.iter().map(|st| st.u.len()).sum()).collect()
+    }
+
     /// The shards, for the threads that step them, and the core-to-shard map.
     pub fn shards_mut(&mut self) -> (&mut [Shard], &[u16]) {
         (&mut self.shards, &self.owner)
@@ -345,4 +355,89 @@ fn split(cfgs: &[CoreConfig], n: usize) -> Vec<usize> {
     }
     bounds.push(cfgs.len());
     bounds
+}
+
+/// Shard bounds that give each shard a share of the compartments in
+/// proportion to the speed it showed under `bounds`: its compartments per
+/// second of `busy` time. `None` when that would not shorten the busiest
+/// shard's time by a tenth (so that noise does not move cores back and
+/// forth), or when a time is zero.
+/// `cores` holds each core's compartment count.
+pub fn rebalanced(cores: &[usize], bounds: &[usize], busy: &[std::time::Duration]) -> Option<Vec<usize>> {
+    let k = busy.len();
+    if k < 2 || bounds.len() != k + 1 || busy.iter().any(|b| b.is_zero()) {
+        return None;
+    }
+    // Compartments before each core, then the total.
+    let mut before = Vec::with_capacity(cores.len() + 1);
+    before.push(0usize);
+    for &n in cores {
+        before.push(before.last().copied().unwrap_or(0) + n);
+    }
+    let cx = |a: usize, b: usize| (before[b] - before[a]) as f64;
+    let speed: Vec<f64> = (0..k).map(|s| cx(bounds[s], bounds[s + 1]) / busy[s].as_secs_f64()).collect();
+    let total_speed: f64 = speed.iter().sum();
+    if speed.iter().any(|v| !v.is_finite()) || total_speed <= 0.0 {
+        return None;
+    }
+    let total = cx(0, cores.len());
+    let mut out = vec![0];
+    let mut share = 0.0;
+    for j in 1..k {
+        share += speed[j - 1] / total_speed;
+        let target = total * share;
+        // The bound nearest the target that leaves a core for every shard.
+        let (lo, hi) = (out[j - 1] + 1, cores.len().checked_sub(k - j)?);
+        let b = (lo..=hi)
+            .min_by(|&a, &b| (before[a] as f64 - target).abs().total_cmp(&(before[b] as f64 - target).abs()))?;
+        out.push(b);
+    }
+    out.push(cores.len());
+    let time = |bs: &[usize]| (0..k).map(|s| cx(bs[s], bs[s + 1]) / speed[s]).fold(0.0, f64::max);
+    (time(&out) <= 0.9 * time(bounds)).then_some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rebalanced;
+    use std::time::Duration;
+
+    fn ms(x: u64) -> Duration {
+        Duration::from_millis(x)
+    }
+
+    #[test]
+    fn a_slower_shard_gets_fewer_compartments() {
+        // 8 cores of 100; shard 1 took twice as long for the same work.
+        let cores = [100; 8];
+        let b = rebalanced(&cores, &[0, 4, 8], &[ms(10), ms(20)]).expect("a third faster");
+        // Speeds 2:1, so about 2/3 of the compartments go to shard 0.
+        assert_eq!(b, vec![0, 5, 8]);
+    }
+
+    #[test]
+    fn balanced_or_barely_unbalanced_shards_stay() {
+        let cores = [100; 8];
+        assert_eq!(rebalanced(&cores, &[0, 4, 8], &[ms(10), ms(10)]), None);
+        assert_eq!(rebalanced(&cores, &[0, 4, 8], &[ms(10), ms(11)]), None);
+        assert_eq!(rebalanced(&cores, &[0, 4, 8], &[ms(0), ms(11)]), None);
+    }
+
+    #[test]
+    fn every_shard_keeps_a_core() {
+        let cores = [100; 6];
+        let b = rebalanced(&cores, &[0, 2, 4, 6], &[ms(1), ms(1), ms(1000)]).expect("the slow one sheds work");
+        assert_eq!(b, vec![0, 3, 5, 6]);
+        // With one core each there is nothing to move.
+        assert_eq!(rebalanced(&cores[..3], &[0, 1, 2, 3], &[ms(1), ms(1), ms(1000)]), None);
+    }
+
+    #[test]
+    fn bounds_follow_compartments_not_core_counts() {
+        // One big core and many small ones: equal speeds split by compartments.
+        let cores = [1000, 10, 10, 10, 10, 10, 10, 10, 10, 10];
+        // Shard 0 held the big core and took ten times as long.
+        let b = rebalanced(&cores, &[0, 5, 10], &[ms(100), ms(10)]);
+        assert_eq!(b, None, "the big core cannot be split, so no bound helps");
+    }
 }
