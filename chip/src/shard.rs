@@ -269,11 +269,6 @@ impl Cores {
         self.shards.iter().map(|s| s.first).chain([self.owner.len()]).collect()
     }
 
-    /// Compartments of each shard.
-    pub fn shard_compartments(&self) -> Vec<usize> {
-        self.shards.iter().map(|s| s.states.iter().map(|st| st.u.len()).sum()).collect()
-    }
-
     /// The shards, for the threads that step them, and the core-to-shard map.
     pub fn shards_mut(&mut self) -> (&mut [Shard], &[u16]) {
         (&mut self.shards, &self.owner)
