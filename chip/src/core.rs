@@ -290,7 +290,7 @@ impl Board {
                 }
             }
         }
-        bytes + self.routes.bytes() + self.regions.capacity() * 16 + self.block_core.capacity() * 4
+        bytes + self.routes.bytes() + self.regions.capacity() * size_of::<AccRegion>() + self.block_core.capacity() * 4
     }
 
     /// Bytes of the synapse store.

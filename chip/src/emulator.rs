@@ -794,11 +794,9 @@ impl Chip {
         if self.workers.is_none() || b.steps < BALANCE_STEPS || b.busy.first().is_none_or(|d| *d < BALANCE_TIME) {
             return;
         }
-        let cores: Vec<usize> = self.board.cores.iter().map(|c| c.n_cx).collect();
-        let bounds = self.cores.bounds();
-        let wanted = crate::shard::rebalanced(&cores, &bounds, &b.busy).is_some();
         let busy = std::mem::take(&mut b.busy);
-        match b.last.take() {
+        let wanted = self.split_for(&busy).is_some();
+        match self.balance.last.take() {
             // Both windows ask for it: split by their sum.
             Some(last) if wanted => {
                 let both: Vec<Duration> = busy.iter().zip(&last).map(|(a, b)| *a + *b).collect();
@@ -809,10 +807,16 @@ impl Chip {
         }
     }
 
+    /// The split that the shards' times `busy` over the same steps call
+    /// for, if any ([`crate::shard::rebalanced`]).
+    fn split_for(&self, busy: &[Duration]) -> Option<Vec<usize>> {
+        let cores: Vec<usize> = self.board.cores.iter().map(|c| c.n_cx).collect();
+        crate::shard::rebalanced(&cores, &self.cores.bounds(), busy)
+    }
+
     /// Splits the cores for shards that took `busy` over the same steps.
     fn rebalance_to(&mut self, busy: &[Duration]) -> bool {
-        let cores: Vec<usize> = self.board.cores.iter().map(|c| c.n_cx).collect();
-        let Some(bounds) = crate::shard::rebalanced(&cores, &self.cores.bounds(), busy) else {
+        let Some(bounds) = self.split_for(busy) else {
             return false;
         };
         self.cores.reshard_at(&bounds, self.time);
