@@ -166,6 +166,8 @@ fn extreme_numbers_on_the_command_line_and_in_files() {
     refused(&d, "host", &["run", "--duration", "1e6"], "--duration must be a number of seconds in (0, 300]");
     refused(&d, "host", &["run", "--duration", "1e300"], "--duration");
     refused(&d, "host", &["run", "--duration", "nan"], "--duration");
+    refused(&d, "host", &["run", "--reply-timeout", "nan"], "--reply-timeout must be a number of seconds in (0, 3600]");
+    refused(&d, "host", &["run", "--reply-timeout", "0"], "--reply-timeout");
     refused(&d, "host", &["run", "--targets", "inf,0,0,0,0,0"], "joint 1 angle inf");
     for controller in ["snn-chip", "snn-cpu", "pid", "pid-joint"] {
         let args = ["run", "--controller", controller, "--targets", "nan,0,0,0,0,0"];

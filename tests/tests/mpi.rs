@@ -90,7 +90,8 @@ fn host_run_over_ipc_against_mpi_serve_equals_the_embedded_run() {
         ok(&watched(&mut c, Duration::from_secs(120)).output, out);
         std::fs::read_to_string(dir.path(out).join("trajectory.csv")).unwrap()
     };
-    let ipc = run(&["--chip", "ipc", "--board", &board], "ipc");
+    // Other tests' ranks share the two cores: allow a slow frame.
+    let ipc = run(&["--chip", "ipc", "--board", &board, "--reply-timeout", "30"], "ipc");
     let embedded = run(&[], "embedded");
     let _ = chip::link::ipc::ControlClient::connect(&board).and_then(|mut c| {
         c.request(&chip::link::frame::ControlRequest::new(chip::link::frame::ControlOp::Shutdown, ""))
@@ -115,8 +116,9 @@ fn frames_into_a_four_chip_board_get_the_same_replies_on_1_2_and_4_ranks() {
     use chip::link::frame::{BiasEntry, BiasFrame};
     use chip::link::Link;
     let dir = Scratch::new("mpi-frames");
-    // 4 chips of 32 cores, so that a frame answers well within the link's
-    // 1 s timeout on a loaded 2-core machine (the full-size board is above).
+    // 4 chips of 32 cores (the full-size board is above). Up to ten ranks
+    // of this file's tests share two cores, so a frame may wait far longer
+    // than the link's default second for its ranks to be scheduled.
     let img = dir.path("board4.img");
     let example = Command::new(bin("chipemu"))
         .args(["example", "board", "--chips", "4", "--cores", "32", "-o"])
@@ -145,6 +147,7 @@ fn frames_into_a_four_chip_board_get_the_same_replies_on_1_2_and_4_ranks() {
                 Err(e) => panic!("the {ranks}-rank server did not come up: {e}"),
             }
         };
+        link.set_reply_timeout(Duration::from_secs(30));
         let mut got = Vec::new();
         for seq in 0..12u32 {
             let entries: Vec<BiasEntry> = image

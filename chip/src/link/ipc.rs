@@ -28,9 +28,10 @@ pub const STEP_ALLOWANCE: Duration = Duration::from_millis(10);
 /// image is read, checked and expanded on every rank.
 pub const LOAD_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// How long to wait for the reply to a frame of `steps` steps.
-pub fn frame_timeout(steps: u32) -> Duration {
-    REPLY_TIMEOUT + STEP_ALLOWANCE * steps.saturating_sub(1)
+/// How long to wait for the reply to a frame of `steps` steps, when a
+/// one-step frame may take `reply`.
+pub fn frame_timeout(reply: Duration, steps: u32) -> Duration {
+    reply + STEP_ALLOWANCE * steps.saturating_sub(1)
 }
 
 /// How long to wait for the response to control request `op`.
@@ -307,7 +308,7 @@ impl EchoLink {
 
 impl Link for EchoLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
-        round_trip(&self.frames_out, &self.frames_in, frame, &self.board)
+        round_trip(&self.frames_out, &self.frames_in, frame, &self.board, REPLY_TIMEOUT)
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
@@ -317,15 +318,16 @@ impl Link for EchoLink {
 
 /// Sends `frame` on `out` and spins until its reply arrives on `inp`
 /// (late replies to earlier frames are dropped), for at most
-/// [`frame_timeout`].
+/// [`frame_timeout`] of `reply`.
 fn round_trip(
     out: &Publisher<ipc::Service, BiasFrame, ()>,
     inp: &Subscriber<ipc::Service, SpikeFrame, ()>,
     frame: &BiasFrame,
     board: &str,
+    reply: Duration,
 ) -> Result<SpikeFrame, LinkError> {
     out.send_copy(*frame).map_err(iox("sending a bias frame"))?;
-    let (start, wait) = (Instant::now(), frame_timeout(frame.steps));
+    let (start, wait) = (Instant::now(), frame_timeout(reply, frame.steps));
     loop {
         while let Some(reply) = inp.receive().map_err(iox("receiving a spike frame"))? {
             if reply.seq == frame.seq {
@@ -430,6 +432,8 @@ pub struct IpcLink {
     /// The step counter the next reply should show before its own steps:
     /// a reply that disagrees means another client reset or reloaded the chip.
     clock: Option<u32>,
+    /// How long a one-step frame may take (see [`IpcLink::set_reply_timeout`]).
+    reply_timeout: Duration,
 }
 
 impl IpcLink {
@@ -458,6 +462,7 @@ impl IpcLink {
             node,
             board: board.to_string(),
             clock: None,
+            reply_timeout: REPLY_TIMEOUT,
         };
         Ok(link)
     }
@@ -478,6 +483,13 @@ impl IpcLink {
         Ok(r)
     }
 
+    /// How long to wait for the reply to a one-step frame before calling
+    /// the server gone ([`REPLY_TIMEOUT`] unless set): longer for a board
+    /// whose ranks share cores with other work, as on a loaded machine.
+    pub fn set_reply_timeout(&mut self, wait: Duration) {
+        self.reply_timeout = wait;
+    }
+
     /// The node, for waiting on signals.
     pub fn node(&self) -> &Node<ipc::Service> {
         &self.node
@@ -486,7 +498,7 @@ impl IpcLink {
 
 impl Link for IpcLink {
     fn exchange(&mut self, frame: &BiasFrame) -> Result<SpikeFrame, LinkError> {
-        let reply = round_trip(&self.frames_out, &self.frames_in, frame, &self.board)?;
+        let reply = round_trip(&self.frames_out, &self.frames_in, frame, &self.board, self.reply_timeout)?;
         if let Some(e) = super::frame::FrameError::from_code(reply.status) {
             return Err(LinkError::Refused(e));
         }
@@ -587,15 +599,17 @@ mod tests {
 
     #[test]
     fn waits_grow_with_the_work_asked() {
-        assert_eq!(frame_timeout(0), REPLY_TIMEOUT);
-        assert_eq!(frame_timeout(1), REPLY_TIMEOUT);
-        assert_eq!(frame_timeout(1001), REPLY_TIMEOUT + Duration::from_secs(10));
-        assert!(frame_timeout(u32::MAX) > Duration::from_secs(40_000_000), "no overflow");
+        let r = REPLY_TIMEOUT;
+        assert_eq!(frame_timeout(r, 0), REPLY_TIMEOUT);
+        assert_eq!(frame_timeout(r, 1), REPLY_TIMEOUT);
+        assert_eq!(frame_timeout(r, 1001), REPLY_TIMEOUT + Duration::from_secs(10));
+        assert_eq!(frame_timeout(Duration::from_secs(5), 2), Duration::from_millis(5010));
+        assert!(frame_timeout(r, u32::MAX) > Duration::from_secs(40_000_000), "no overflow");
         assert_eq!(control_timeout(ControlOp::Load as u32), LOAD_TIMEOUT);
         assert_eq!(control_timeout(ControlOp::Reset as u32), LOAD_TIMEOUT);
         assert_eq!(control_timeout(ControlOp::Status as u32), REPLY_TIMEOUT);
-        let msg = gone("b", frame_timeout(1)).to_string();
+        let msg = gone("b", frame_timeout(r, 1)).to_string();
         assert!(msg.contains("did not answer within 1 s"), "{msg}");
-        assert!(gone("b", frame_timeout(3)).to_string().contains("within 1.02 s"));
+        assert!(gone("b", frame_timeout(r, 3)).to_string().contains("within 1.02 s"));
     }
 }

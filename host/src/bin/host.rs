@@ -65,6 +65,10 @@ enum Command {
         /// With --chip ipc: the board the server serves.
         #[arg(long, default_value = "loihi0")]
         board: String,
+        /// With --chip ipc: seconds to wait for a one-step frame's reply before calling the
+        /// server gone (raise it for a board whose MPI ranks share busy cores).
+        #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+        reply_timeout: f64,
         /// With snn-chip: this controller netlist instead of the arm's shipped one. It must
         /// declare one [[joint]] per arm joint (docs/netlist.md).
         #[arg(long, value_name = "FILE")]
@@ -309,6 +313,7 @@ fn run(cli: Cli) -> Result<()> {
         out,
         chip,
         board,
+        reply_timeout,
         ablate,
         netlist,
         controllers: controllers_file,
@@ -343,7 +348,11 @@ fn run(cli: Cli) -> Result<()> {
     let kind = controller.kind(ablation);
     let ctl = controllers(controllers_file)?;
     let targets = Targets { joints: targets, ee: ee_target, file: targets_file, random, interval, seed };
-    let run = RunOpts { kind, duration, out: out.clone(), chip, board, netlist };
+    if !(reply_timeout > 0.0 && reply_timeout <= 3600.0) {
+        bail!("--reply-timeout must be a number of seconds in (0, 3600], not {reply_timeout}");
+    }
+    let reply_timeout = std::time::Duration::from_secs_f64(reply_timeout);
+    let run = RunOpts { kind, duration, out: out.clone(), chip, board, reply_timeout, netlist };
     match arm {
         ArmName::Jaco => {
             let setup = host::run::ArmSetup { tuning: ctl.jaco, reference, ..host::run::jaco_setup() };
@@ -389,6 +398,7 @@ struct RunOpts {
     out: PathBuf,
     chip: ChipAt,
     board: String,
+    reply_timeout: std::time::Duration,
     netlist: Option<PathBuf>,
 }
 
@@ -444,7 +454,11 @@ fn run_arm<const N: usize>(
             let snn = host::run::compile_controller(o.netlist.as_deref(), setup.name, &setup.tuning)?;
             let mut link: Box<dyn chip::link::Link> = match o.chip {
                 ChipAt::Embedded => Box::new(host::run::embedded(&snn.image)?),
-                ChipAt::Ipc => Box::new(host::run::ipc(&o.board, &snn.image, &o.out.join("controller.img"))?),
+                ChipAt::Ipc => {
+                    let mut link = host::run::ipc(&o.board, &snn.image, &o.out.join("controller.img"))?;
+                    link.set_reply_timeout(o.reply_timeout);
+                    Box::new(link)
+                }
             };
             run_schedule(setup, o.kind, start, schedule, duration, Some(link.as_mut()), Some(&snn), &mut progress)?
         }
