@@ -109,7 +109,9 @@ class _Link:
 class IpcLink(_Link):
     """The host's end of the link to a running `chipemu serve --board BOARD`."""
 
-    def __init__(self, board: str, image: str | os.PathLike[str], load: bool = True) -> None: ...
+    def __init__(
+        self, board: str, image: str | os.PathLike[str], load: bool = True, reply_timeout: float = 1.0
+    ) -> None: ...
 
 class EmbeddedLink(_Link):
     """The same link to a chip in this process."""

@@ -49,6 +49,9 @@ def test_a_missing_server_is_a_clear_error(tmp_path):
     chipemu.shipped("jaco").save(str(path))
     with pytest.raises(chipemu.LinkError, match="no-such-board"):
         chipemu.IpcLink("no-such-board-for-pytest", str(path))
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="reply_timeout must be"):
+            chipemu.IpcLink("no-such-board-for-pytest", str(path), reply_timeout=bad)
 
 
 def test_run_matches_host_run(tmp_path):
