@@ -211,15 +211,12 @@ link_class!(
     #[new]
     #[pyo3(signature = (board, image, load = true, reply_timeout = 1.0))]
     fn new(board: &str, image: PathBuf, load: bool, reply_timeout: f64) -> PyResult<Self> {
-        if !(reply_timeout > 0.0 && reply_timeout <= 3600.0) {
-            return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                "reply_timeout must be a number of seconds in (0, 3600], not {reply_timeout}"
-            )));
-        }
+        let reply_timeout = chip::link::ipc::reply_timeout(reply_timeout)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(format!("reply_timeout {e}")))?;
         let img = chip::Image::load(&image).map_err(errors::chip)?;
         let ports = Ports::new(&img)?;
         let mut link = chip::link::ipc::IpcLink::connect(board).map_err(errors::link)?;
-        link.set_reply_timeout(std::time::Duration::from_secs_f64(reply_timeout));
+        link.set_reply_timeout(reply_timeout);
         if load {
             let path = image.canonicalize().map_err(|e| errors::link(format!("{}: {e}", image.display())))?;
             link.load(&path.display().to_string()).map_err(errors::link)?;

@@ -28,6 +28,17 @@ pub const STEP_ALLOWANCE: Duration = Duration::from_millis(10);
 /// image is read, checked and expanded on every rank.
 pub const LOAD_TIMEOUT: Duration = Duration::from_secs(60);
 
+/// `secs` as the wait for a one-step frame's reply (see
+/// [`IpcLink::set_reply_timeout`]): a number of seconds in (0, 3600].
+/// The error says what was wrong, for the caller to prefix with its name.
+pub fn reply_timeout(secs: f64) -> Result<Duration, String> {
+    if secs > 0.0 && secs <= 3600.0 {
+        Ok(Duration::from_secs_f64(secs))
+    } else {
+        Err(format!("must be a number of seconds in (0, 3600], not {secs}"))
+    }
+}
+
 /// How long to wait for the reply to a frame of `steps` steps, when a
 /// one-step frame may take `reply`.
 pub fn frame_timeout(reply: Duration, steps: u32) -> Duration {
@@ -605,6 +616,11 @@ mod tests {
         assert_eq!(frame_timeout(r, 1001), REPLY_TIMEOUT + Duration::from_secs(10));
         assert_eq!(frame_timeout(Duration::from_secs(5), 2), Duration::from_millis(5010));
         assert!(frame_timeout(r, u32::MAX) > Duration::from_secs(40_000_000), "no overflow");
+        assert_eq!(reply_timeout(2.5), Ok(Duration::from_millis(2500)));
+        assert_eq!(reply_timeout(3600.0), Ok(Duration::from_secs(3600)));
+        for bad in [0.0, -1.0, 3600.5, f64::NAN, f64::INFINITY] {
+            assert!(reply_timeout(bad).is_err_and(|e| e.contains("(0, 3600]")), "{bad}");
+        }
         assert_eq!(control_timeout(ControlOp::Load as u32), LOAD_TIMEOUT);
         assert_eq!(control_timeout(ControlOp::Reset as u32), LOAD_TIMEOUT);
         assert_eq!(control_timeout(ControlOp::Status as u32), REPLY_TIMEOUT);

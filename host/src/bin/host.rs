@@ -348,10 +348,8 @@ fn run(cli: Cli) -> Result<()> {
     let kind = controller.kind(ablation);
     let ctl = controllers(controllers_file)?;
     let targets = Targets { joints: targets, ee: ee_target, file: targets_file, random, interval, seed };
-    if !(reply_timeout > 0.0 && reply_timeout <= 3600.0) {
-        bail!("--reply-timeout must be a number of seconds in (0, 3600], not {reply_timeout}");
-    }
-    let reply_timeout = std::time::Duration::from_secs_f64(reply_timeout);
+    let reply_timeout =
+        chip::link::ipc::reply_timeout(reply_timeout).map_err(|e| anyhow::anyhow!("--reply-timeout {e}"))?;
     let run = RunOpts { kind, duration, out: out.clone(), chip, board, reply_timeout, netlist };
     match arm {
         ArmName::Jaco => {
