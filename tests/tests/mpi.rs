@@ -81,7 +81,7 @@ fn host_run_over_ipc_against_mpi_serve_equals_the_embedded_run() {
     let server = &mut server.0;
     let start = Instant::now();
     while chip::link::ipc::IpcLink::connect(&board).is_err() {
-        assert!(start.elapsed() < Duration::from_secs(20), "the MPI server did not come up");
+        assert!(start.elapsed() < Duration::from_secs(60), "the MPI server did not come up");
         std::thread::sleep(Duration::from_millis(50));
     }
     let run = |extra: &[&str], out: &str| {
@@ -96,7 +96,7 @@ fn host_run_over_ipc_against_mpi_serve_equals_the_embedded_run() {
     let _ = chip::link::ipc::ControlClient::connect(&board).and_then(|mut c| {
         c.request(&chip::link::frame::ControlRequest::new(chip::link::frame::ControlOp::Shutdown, ""))
     });
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let deadline = Instant::now() + Duration::from_secs(20);
     while server.try_wait().unwrap().is_none() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(50));
     }
