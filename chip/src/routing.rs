@@ -172,6 +172,16 @@ pub fn layout(image: &Image) -> Option<Vec<AccRegion>> {
     (base <= MAX_ACC_ENTRIES).then_some(out)
 }
 
+/// Per block of the flat space that `regions` (packed from 0) cover, the
+/// index of the core it belongs to.
+pub fn block_cores(regions: &[AccRegion]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for (c, r) in regions.iter().enumerate() {
+        out.resize(out.len() + r.len() / BLOCK as usize, c as u32);
+    }
+    out
+}
+
 /// A route's one synapse, resolved to where it adds: the slot-0 entry of
 /// its target compartment in the flat accumulator space, and its weight,
 /// delay and the target core's ring in one word (weight/64 in bits 16–31,
@@ -224,6 +234,13 @@ impl Single {
     pub fn at(self) -> u32 {
         self.at
     }
+
+    /// The block of the flat space its entry is in ([`Routing::block_core`]
+    /// maps it to its core).
+    #[inline(always)]
+    pub fn block(self) -> usize {
+        (self.at / BLOCK) as usize
+    }
 }
 
 /// A spike's way to one input axon. A list of one synapse, the common case
@@ -270,7 +287,7 @@ impl Route {
     /// Destination core index; `block_core` is [`Routing::block_core`].
     pub fn core(self, block_core: &[u32]) -> usize {
         match self.single() {
-            Some(s) => block_core[(s.at / BLOCK) as usize] as usize,
+            Some(s) => block_core[s.block()] as usize,
             None => self.head as usize,
         }
     }
@@ -296,7 +313,7 @@ impl Route {
         let r = Route { head: w[0], word: w[1] };
         match r.single() {
             Some(s) => {
-                let core = *block_core.get((s.at / BLOCK) as usize)? as usize;
+                let core = *block_core.get(s.block())? as usize;
                 let region = regions.get(core)?;
                 let syn = SynapseEntry { weight_64: (s.word >> 16) as u16 as i16, target_delay: 0 };
                 let fits = cores.contains(&core)
@@ -371,10 +388,7 @@ pub struct Routing {
 /// accumulators are laid out as `regions` ([`layout`]); `core_index` maps
 /// a core address to its index in the image's core list.
 pub fn build(image: &Image, regions: Vec<AccRegion>, core_index: impl Fn(CoreAddr) -> u32) -> Routing {
-    let mut block_core = Vec::new();
-    for (c, r) in regions.iter().enumerate() {
-        block_core.resize(block_core.len() + r.len() / BLOCK as usize, c as u32);
-    }
+    let block_core = block_cores(&regions);
     let total: usize =
         image.cores.iter().map(|c| c.input_axons.iter().map(|a| 1 + a.synapses.len()).sum::<usize>()).sum();
     let mut store = Vec::with_capacity(total);
@@ -482,10 +496,7 @@ mod tests {
             let middle = region(1, n, ring);
             let after = (middle.base + middle.len() as u32) / BLOCK;
             let regions = [region(0, 64, 1), middle, region(after, 64, 1)];
-            let mut block_core = Vec::new();
-            for (c, r) in regions.iter().enumerate() {
-                block_core.resize(block_core.len() + r.len() / BLOCK as usize, c as u32);
-            }
+            let block_core = block_cores(&regions);
             let syn = SynapseEntry::new(3 << WEIGHT_SHIFT, target as u16, delay);
             let route = Route::from(Single::new(syn, &middle));
             let words = route.to_words();

@@ -12,7 +12,7 @@
 
 use crate::core::{Accumulators, Board, CoreConfig, CoreState, Dendrites};
 use crate::image::Image;
-use crate::routing::{Route, Single, BLOCK};
+use crate::routing::{Route, Single};
 
 /// Spikes from one shard to another in one step: single synapses apart
 /// from routes to longer lists, so that delivering either kind is a loop
@@ -153,7 +153,7 @@ impl Shard {
                     // Its entry tells ours from theirs, with no lookup.
                     Some(s) => {
                         if !self.acc.add_single(s, t + 1) {
-                            let core = board.block_core[(s.at() / BLOCK) as usize] as usize;
+                            let core = board.block_core[s.block()] as usize;
                             self.outgoing[owner[core] as usize].singles.push(s);
                         }
                     }
